@@ -1,0 +1,76 @@
+"""cosim.engine: a generic co-simulation master (it knows nothing about the models).
+
+Concepts, one module each, after libcosim:
+
+- **components** (``component``, ``fmu``): slaves behind one protocol, ``Component``.
+  FMI 2.0/3.0 Co-Simulation FMUs (``FmuComponent``) and Python models
+  (``PythonComponent``) expose their ``Variable``s, resolve names to handles once, and
+  get/set values through preallocated float64 arrays; they can save and restore state.
+- **system** (``system``): components plus ``Connection``s from an output to an input,
+  written ``"component.variable"`` and checked when the ``System`` is built (existence,
+  causality, type, unit). ``System.unconnected_inputs()`` lists what no connection drives.
+- **algorithm** (``algorithm``): ``Jacobi`` or ``GaussSeidel`` coupling, with input
+  extrapolation of order 0-2 and optional iterative (strong) coupling (``Iteration``).
+- **events** (``events``): ``SetValue`` and ``Ramp`` on inputs or parameters at given times.
+- **execution** (``execution``): owns time (start + k*h), initialises, applies events
+  before each step, steps the coupling and notifies observers after it.
+- **observers** (``observers``): ``Recorder`` feeding ``CsvWriter`` / ``Table`` sinks, and
+  ``ProgressBar``.
+- **errors** (``errors``): ``CosimError`` and its subclasses.
+
+Example::
+
+    system = System([a, b], [Connection("a.x", "b.u"), Connection("b.y", "a.v")])
+    recorder = Recorder(["a.x", "b.y"], sinks=[CsvWriter("out.csv")])
+    Execution(system, GaussSeidel(), step_size=1e-3, start_time=0.0, stop_time=1.0,
+              observers=[recorder, ProgressBar()]).run()
+"""
+
+from .algorithm import Algorithm, CouplingStatistics, GaussSeidel, Iteration, Jacobi
+from .component import Component, PythonComponent
+from .errors import (
+    ComponentError,
+    ConfigurationError,
+    ConnectionCheckError,
+    ConvergenceError,
+    CosimError,
+)
+from .events import Event, Ramp, SetValue
+from .execution import Execution, RunSummary
+# from .fmu import FmuComponent
+from .observers import CsvWriter, Observer, ProgressBar, Recorder, RunInfo, Sink, Table
+from .system import Connection, System
+from .variables import Causality, Variable, VariableType
+
+__all__ = [
+    "Algorithm",
+    "Causality",
+    "Component",
+    "ComponentError",
+    "ConfigurationError",
+    "Connection",
+    "ConnectionCheckError",
+    "ConvergenceError",
+    "CosimError",
+    "CouplingStatistics",
+    "CsvWriter",
+    "Event",
+    "Execution",
+    "FmuComponent",
+    "GaussSeidel",
+    "Iteration",
+    "Jacobi",
+    "Observer",
+    "ProgressBar",
+    "PythonComponent",
+    "Ramp",
+    "Recorder",
+    "RunInfo",
+    "RunSummary",
+    "SetValue",
+    "Sink",
+    "System",
+    "Table",
+    "Variable",
+    "VariableType",
+]

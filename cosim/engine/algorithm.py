@@ -1,0 +1,345 @@
+"""Coupling algorithms: Jacobi and Gauss-Seidel, with input extrapolation and iteration.
+
+Both algorithms share one exchange machinery: every connected output owns a column of the
+sample buffer ``samples`` (row 0: the latest values; rows 1..m+1: the values exchanged at
+the previous communication points t_k, t_{k-1}, ...). Before a component steps, each of its
+inputs is computed from its source column. Jacobi reads all outputs after all components
+stepped; Gauss-Seidel reads each component's outputs right after it stepped, so components
+later in the order see sources that are already at t_{k+1} ("advanced").
+
+With extrapolation order m, an input is the polynomial through the last m+1 samples of its
+source (at t_k, t_{k-1}, ... or, for an advanced source, t_{k+1}, t_k, ...). A component
+that accepts input derivatives gets that polynomial's value and derivatives at t_k;
+otherwise its value at the step midpoint is held during the step. Order 0 holds the latest
+value (classic zero-order hold).
+
+Iterative coupling repeats a step from the components' saved states, every source now
+advanced, until the exchanged outputs change by less than the tolerance. With
+extrapolation order m >= 1, the first m steps have fewer than m+1 past samples; if every
+component can save its state they are iterated (``STARTUP_ITERATION``) so that the start-up
+does not lower the order of the scheme.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .component import Component
+from .errors import ComponentError, ConfigurationError, ConvergenceError, CosimError
+from .extrapolation import midpoint_weights, start_derivative_weights
+from .system import Link, System
+
+
+@dataclass(frozen=True)
+class Iteration:
+    """Strong coupling: repeat each step until max |Δy| / (1 + |y|) <= tolerance."""
+
+    tolerance: float = 1e-10
+    max_iterations: int = 50
+    raise_on_failure: bool = False
+    """Raise ConvergenceError when a step does not converge (otherwise count it)."""
+
+
+@dataclass(frozen=True)
+class Jacobi:
+    """All components step in parallel on the outputs of the previous communication point."""
+
+    extrapolation_order: int = 0
+    iteration: Iteration | None = None
+
+
+@dataclass(frozen=True)
+class GaussSeidel:
+    """Components step one after another, each on the newest outputs of those before it.
+
+    ``order`` lists component names; None takes the dependency order of the connections.
+    """
+
+    order: tuple[str, ...] | None = None
+    extrapolation_order: int = 0
+    iteration: Iteration | None = None
+
+
+Algorithm = Jacobi | GaussSeidel
+
+STARTUP_ITERATION = Iteration(tolerance=1e-13, max_iterations=30)
+
+
+@dataclass
+class CouplingStatistics:
+    """What the coupling did during a run."""
+
+    iterations: int = 0
+    unconverged_steps: int = 0
+    largest_unconverged_residual: float = 0.0
+    initialization_passes: int = 0
+    initialization_settled: bool = False
+
+
+_FIRST, _ITERATE = 0, 1
+
+
+@dataclass(eq=False)
+class _Port:
+    """The exchange buffers of one component (built once, rebuilt only on disconnection)."""
+
+    component: Component
+    input_names: tuple[str, ...]
+    input_handle: object
+    sources: np.ndarray
+    advanced: np.ndarray
+    input_values: np.ndarray
+    output_handle: object
+    output_view: np.ndarray
+    gather: list[np.ndarray] = field(default_factory=list)
+    """Per mode: flat indices (m+1, n_inputs) into the sample buffer."""
+    weights: list[list[np.ndarray]] = field(default_factory=list)
+    """Per mode, per start-up step (0..m): weights (terms, m+1, n_inputs)."""
+    gathered: np.ndarray | None = None
+    product: np.ndarray | None = None
+    taylor: np.ndarray | None = None
+    taylor_rows: tuple[np.ndarray, ...] = ()
+
+
+class Coupling:
+    """Runtime of an algorithm on a system: exchanges values and steps the components."""
+
+    def __init__(self, system: System, algorithm: Algorithm, step_size: float) -> None:
+        if algorithm.extrapolation_order not in (0, 1, 2):
+            raise ConfigurationError(
+                f"extrapolation order must be 0, 1 or 2, not {algorithm.extrapolation_order}"
+            )
+        self._step_size = step_size
+        self._order_m = algorithm.extrapolation_order
+        self._sequential = isinstance(algorithm, GaussSeidel)
+        self._iteration = algorithm.iteration
+        self._startup_steps = 0
+        self.statistics = CouplingStatistics()
+        components = system.components
+        self._order = self._stepping_order(system, algorithm)
+        rank = {position: r for r, position in enumerate(self._order)}
+        if self._iteration is not None:
+            for component in components:
+                if not component.can_save_state:
+                    raise ConfigurationError(
+                        f"iterative coupling needs state saving, which component "
+                        f"'{component.name}' cannot do"
+                    )
+
+        outputs: list[list[str]] = [[] for _ in components]
+        for link in system.links:
+            if link.source_variable not in outputs[link.source_component]:
+                outputs[link.source_component].append(link.source_variable)
+        keys = [(position, name) for position, names in enumerate(outputs) for name in names]
+        self._columns = {key: column for column, key in enumerate(keys)}
+        self._samples = np.zeros((self._order_m + 2, len(self._columns)))
+        self._flat_samples = self._samples.reshape(-1)
+        self._signals = self._samples[0]
+        self._previous = np.zeros(len(self._columns))
+        self._residual = np.zeros(len(self._columns))
+
+        self._components = components
+        self._links = list(system.links)
+        self._rank = rank
+        self._output_names = outputs
+        self._ports: list[_Port] = [self._build_port(p) for p in range(len(components))]
+        self._ordered_ports = [self._ports[p] for p in self._order]
+        self._states: list[object] = [None] * len(components)
+        if self._iteration is None and all(c.can_save_state for c in components):
+            self._startup_steps = self._order_m
+
+    @property
+    def order(self) -> tuple[str, ...]:
+        """Names of the components in stepping order."""
+        return tuple(self._ports[p].component.name for p in self._order)
+
+    def disconnect(self, component: int, variable: str) -> bool:
+        """Stop driving an input from its connection; False if it was not connected."""
+        before = len(self._links)
+        self._links = [
+            link for link in self._links
+            if (link.target_component, link.target_variable) != (component, variable)
+        ]
+        if len(self._links) == before:
+            return False
+        self._ports[component] = self._build_port(component)
+        self._ordered_ports = [self._ports[p] for p in self._order]
+        return True
+
+    def initialize(self, max_passes: int = 50) -> None:
+        """Propagate outputs to inputs (in stepping order) until nothing changes."""
+        for port in self._ports:
+            port.component.get(port.output_handle, port.output_view)
+        stats = self.statistics
+        for stats.initialization_passes in range(1, max_passes + 1):
+            np.copyto(self._previous, self._signals)
+            for port in self._ordered_ports:
+                self._hold_latest(port)
+                port.component.get(port.output_handle, port.output_view)
+            if np.array_equal(self._previous, self._signals):
+                stats.initialization_settled = True
+                break
+        self._samples[1:] = self._signals
+
+    def step(self, step_index: int, time: float) -> None:
+        """Advance every component from ``time`` to ``time + h`` (s)."""
+        samples = self._samples
+        for row in range(self._order_m + 1, 0, -1):
+            np.copyto(samples[row], samples[row - 1])
+        iteration = self._iteration
+        if iteration is None:
+            if step_index >= self._startup_steps:
+                self._pass(step_index, time, _FIRST)
+                return
+            iteration = STARTUP_ITERATION
+        self._save_states()
+        self._pass(step_index, time, _FIRST)
+        residual = np.inf
+        for _ in range(iteration.max_iterations):
+            np.copyto(self._previous, self._signals)
+            self._restore_states()
+            self._pass(step_index, time, _ITERATE)
+            self.statistics.iterations += 1
+            residual = self._relative_change()
+            if residual <= iteration.tolerance:
+                return
+        self.statistics.unconverged_steps += 1
+        self.statistics.largest_unconverged_residual = max(
+            self.statistics.largest_unconverged_residual, residual
+        )
+        if iteration.raise_on_failure:
+            raise ConvergenceError(
+                f"iterative coupling did not converge at t={time:.9g} s after "
+                f"{iteration.max_iterations} iterations (relative change {residual:.3g}, "
+                f"tolerance {iteration.tolerance:.3g})"
+            )
+
+    def _pass(self, step_index: int, time: float, mode: int) -> None:
+        h = self._step_size
+        port = None
+        try:
+            for port in self._ordered_ports:
+                self._set_inputs(port, step_index, mode)
+                port.component.do_step(time, h)
+                if self._sequential:
+                    port.component.get(port.output_handle, port.output_view)
+            if not self._sequential:
+                for port in self._ordered_ports:
+                    port.component.get(port.output_handle, port.output_view)
+        except ComponentError as error:
+            if error.time is not None:
+                raise
+            raise error.at_time(time) from error
+        except CosimError:
+            raise
+        except Exception as error:
+            raise ComponentError(
+                port.component.name, "do_step", f"{type(error).__name__}: {error}", time
+            ) from error
+
+    def _set_inputs(self, port: _Port, step_index: int, mode: int) -> None:
+        if not port.input_names:
+            return
+        if self._order_m == 0:
+            self._hold_latest(port)
+            return
+        np.take(self._flat_samples, port.gather[mode], out=port.gathered)
+        weights = port.weights[mode][min(step_index, self._order_m)]
+        np.multiply(weights, port.gathered, out=port.product)
+        np.sum(port.product, axis=1, out=port.taylor)
+        rows = port.taylor_rows
+        port.component.set(port.input_handle, rows[0])
+        for order in range(1, len(rows)):
+            port.component.set_input_derivatives(port.input_handle, order, rows[order])
+
+    def _hold_latest(self, port: _Port) -> None:
+        if port.input_names:
+            np.take(self._signals, port.sources, out=port.input_values)
+            port.component.set(port.input_handle, port.input_values)
+
+    def _relative_change(self) -> float:
+        if not self._signals.size:
+            return 0.0
+        residual = self._residual
+        np.subtract(self._signals, self._previous, out=residual)
+        np.abs(residual, out=residual)
+        np.divide(residual, np.abs(self._signals) + 1.0, out=residual)
+        return float(residual.max())
+
+    def _save_states(self) -> None:
+        for position, port in enumerate(self._ports):
+            self._states[position] = port.component.get_state(self._states[position])
+
+    def _restore_states(self) -> None:
+        for position, port in enumerate(self._ports):
+            port.component.set_state(self._states[position])
+
+    @staticmethod
+    def _stepping_order(system: System, algorithm: Algorithm) -> tuple[int, ...]:
+        if isinstance(algorithm, Jacobi):
+            return tuple(range(len(system.components)))
+        names = algorithm.order if algorithm.order is not None else system.dependency_order()
+        if sorted(names) != sorted(c.name for c in system.components):
+            raise ConfigurationError(
+                f"Gauss-Seidel order {list(names)} must name every component exactly once"
+            )
+        return tuple(system.position(name) for name in names)
+
+    def _build_port(self, position: int) -> _Port:
+        component = self._components[position]
+        links = [link for link in self._links if link.target_component == position]
+        input_names = tuple(link.target_variable for link in links)
+        sources = np.array(
+            [self._columns[(link.source_component, link.source_variable)] for link in links],
+            dtype=np.intp,
+        )
+        advanced = np.array(
+            [self._is_advanced(link) for link in links], dtype=bool
+        )
+        columns = [self._columns[(position, name)] for name in self._output_names[position]]
+        first = columns[0] if columns else 0
+        port = _Port(
+            component=component,
+            input_names=input_names,
+            input_handle=component.resolve(input_names),
+            sources=sources,
+            advanced=advanced,
+            input_values=np.zeros(len(links)),
+            output_handle=component.resolve(self._output_names[position]),
+            output_view=self._signals[first:first + len(columns)],
+        )
+        if self._order_m and links:
+            self._plan_extrapolation(port)
+        return port
+
+    def _is_advanced(self, link: Link) -> bool:
+        return self._sequential and self._rank[link.source_component] < self._rank[link.target_component]
+
+    def _plan_extrapolation(self, port: _Port) -> None:
+        m, h, n_columns = self._order_m, self._step_size, len(self._columns)
+        capable = min(m, port.component.max_input_derivative_order)
+        terms = capable + 1 if capable else 1
+        samples = np.arange(m + 1)
+        for mode in (_FIRST, _ITERATE):
+            advanced = np.ones_like(port.advanced) if mode == _ITERATE else port.advanced
+            first_row = np.where(advanced, 0, 1)
+            port.gather.append((first_row[np.newaxis, :] + samples[:, np.newaxis]) * n_columns
+                               + port.sources[np.newaxis, :])
+            per_step = []
+            for step_index in range(m + 1):
+                weights = np.zeros((terms, m + 1, len(port.sources)))
+                for i, is_advanced in enumerate(advanced):
+                    degree = min(m, step_index + 1 if is_advanced else step_index)
+                    offsets = (1 if is_advanced else 0) - np.arange(degree + 1)
+                    rule = (start_derivative_weights(offsets, terms, h) if capable
+                            else midpoint_weights(offsets))
+                    weights[:, : degree + 1, i] = rule
+                per_step.append(weights)
+            port.weights.append(per_step)
+        port.gathered = np.zeros((m + 1, len(port.sources)))
+        port.product = np.zeros((terms, m + 1, len(port.sources)))
+        port.taylor = np.zeros((terms, len(port.sources)))
+        port.taylor_rows = tuple(port.taylor[d] for d in range(terms))

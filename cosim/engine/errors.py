@@ -1,0 +1,54 @@
+"""Exceptions of the co-simulation engine; each message names the component and variable."""
+
+from __future__ import annotations
+
+
+class CosimError(Exception):
+    """Base class of every error raised by the engine."""
+
+
+class ConfigurationError(CosimError):
+    """A system, algorithm, event or observer is set up inconsistently (found before the run)."""
+
+
+class ConnectionCheckError(ConfigurationError):
+    """A connection names an unknown component or variable, or links incompatible variables."""
+
+
+class ComponentError(CosimError):
+    """A component failed during the run.
+
+    Carries the component name, the simulation time in s (None before the first step),
+    the failing function (an FMI function name such as ``fmi2DoStep``, or a Python method)
+    and the log messages the component emitted shortly before.
+    """
+
+    def __init__(
+        self,
+        component: str,
+        function: str,
+        message: str,
+        time: float | None = None,
+        log: tuple[str, ...] = (),
+    ) -> None:
+        self.component = component
+        self.function = function
+        self.detail = message
+        self.time = time
+        self.log = log
+        super().__init__(self._render())
+
+    def at_time(self, time: float) -> ComponentError:
+        """The same error with the simulation time filled in."""
+        return ComponentError(self.component, self.function, self.detail, time, self.log)
+
+    def _render(self) -> str:
+        when = "" if self.time is None else f" at t={self.time:.9g} s"
+        text = f"component '{self.component}' failed in {self.function}{when}: {self.detail}"
+        if self.log:
+            text += "\n  log: " + "\n  log: ".join(self.log)
+        return text
+
+
+class ConvergenceError(CosimError):
+    """Iterative coupling did not converge within its iteration limit."""

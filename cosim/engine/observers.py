@@ -1,0 +1,218 @@
+"""Observers: notified by the execution after each step; they never sit in stepping code.
+
+``Recorder`` samples chosen variables every n steps and hands rows to sinks (``CsvWriter``,
+``Table``); ``ProgressBar`` shows progress with tqdm.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, TextIO
+
+import numpy as np
+from tqdm import tqdm
+
+from .errors import ConfigurationError
+from .system import System, VariableRef
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What observers learn when a run starts (times in s)."""
+
+    system: System
+    start_time: float
+    step_size: float
+    step_count: int
+
+
+class Observer(Protocol):
+    """Receives the execution's notifications; ``step`` counts completed steps (0: initial)."""
+
+    def simulation_started(self, run: RunInfo) -> None: ...
+
+    def step_completed(self, step: int, time: float) -> None: ...
+
+    def simulation_finished(self, time: float) -> None: ...
+
+    def simulation_aborted(self, time: float, reason: str) -> None: ...
+
+
+class Sink(Protocol):
+    """Destination of recorded rows ``[time, value, ...]``."""
+
+    def begin(self, columns: tuple[str, ...]) -> None: ...
+
+    def write(self, row: np.ndarray) -> None: ...
+
+    def finish(self) -> None: ...
+
+    def abort(self, time: float, reason: str) -> None: ...
+
+
+@dataclass(eq=False)
+class _Probe:
+    """The recorded variables of one component and where they go in the row."""
+
+    component: object
+    handle: object
+    values: np.ndarray
+    columns: np.ndarray
+
+
+class Recorder:
+    """Samples ``variables`` ("component.variable") after every ``every``-th step.
+
+    The initial values (step 0) and the final step are always recorded.
+    """
+
+    def __init__(self, variables: Sequence[str], sinks: Sequence[Sink], every: int = 1) -> None:
+        if every < 1:
+            raise ConfigurationError(f"recording interval must be at least 1 step, not {every}")
+        self.variables = tuple(variables)
+        self.columns = ("time", *self.variables)
+        self.units: dict[str, str] = {}
+        self._sinks = tuple(sinks)
+        self._every = every
+        self._probes: list[_Probe] = []
+        self._row = np.zeros(len(self.columns))
+        self._last_step = 0
+
+    def simulation_started(self, run: RunInfo) -> None:
+        self.units = {"time": "s"}
+        grouped: dict[str, list[tuple[int, str]]] = {}
+        for column, reference in enumerate(self.variables, start=1):
+            _, variable = run.system.variable(reference)
+            self.units[reference] = variable.unit
+            component = VariableRef.parse(reference).component
+            grouped.setdefault(component, []).append((column, variable.name))
+        self._probes = []
+        for name, entries in grouped.items():
+            component = run.system.components[run.system.position(name)]
+            self._probes.append(_Probe(
+                component=component,
+                handle=component.resolve([variable for _, variable in entries]),
+                values=np.zeros(len(entries)),
+                columns=np.array([column for column, _ in entries], dtype=np.intp),
+            ))
+        self._last_step = run.step_count
+        for sink in self._sinks:
+            sink.begin(self.columns)
+
+    def step_completed(self, step: int, time: float) -> None:
+        if step % self._every and step != self._last_step:
+            return
+        row = self._row
+        row[0] = time
+        for probe in self._probes:
+            probe.component.get(probe.handle, probe.values)
+            row[probe.columns] = probe.values
+        for sink in self._sinks:
+            sink.write(row)
+
+    def simulation_finished(self, time: float) -> None:
+        for sink in self._sinks:
+            sink.finish()
+
+    def simulation_aborted(self, time: float, reason: str) -> None:
+        for sink in self._sinks:
+            sink.abort(time, reason)
+
+
+class CsvWriter:
+    """Writes rows to a CSV file as they come (header ``time,component.variable,...``).
+
+    Values are written with ``repr`` (shortest exact round trip), so equal runs give
+    byte-identical files. The file is flushed every ``flush_every`` rows; a run that ends
+    early appends ``# run ended early at t=... s: <reason>``, which
+    ``pandas.read_csv(path, comment="#")`` skips.
+    """
+
+    def __init__(self, path: str | Path, flush_every: int = 1) -> None:
+        self.path = Path(path)
+        self._flush_every = flush_every
+        self._file: TextIO | None = None
+        self._unflushed = 0
+
+    def begin(self, columns: tuple[str, ...]) -> None:
+        self._file = self.path.open("w", encoding="utf-8", newline="\n")
+        self._file.write(",".join(columns) + "\n")
+        self._file.flush()
+
+    def write(self, row: np.ndarray) -> None:
+        self._file.write(",".join(map(repr, row.tolist())) + "\n")
+        self._unflushed += 1
+        if self._unflushed >= self._flush_every:
+            self._file.flush()
+            self._unflushed = 0
+
+    def finish(self) -> None:
+        self._file.close()
+
+    def abort(self, time: float, reason: str) -> None:
+        one_line = " ".join(reason.split())
+        self._file.write(f"# run ended early at t={time!r} s: {one_line}\n")
+        self._file.close()
+
+
+class Table:
+    """Keeps recorded rows in memory: ``times`` (s) and ``values`` (rows x variables)."""
+
+    def __init__(self) -> None:
+        self.columns: tuple[str, ...] = ()
+        self._rows: list[np.ndarray] = []
+        self.ended_early: str | None = None
+
+    def begin(self, columns: tuple[str, ...]) -> None:
+        self.columns = columns
+        self._rows = []
+
+    def write(self, row: np.ndarray) -> None:
+        self._rows.append(row.copy())
+
+    def finish(self) -> None:
+        pass
+
+    def abort(self, time: float, reason: str) -> None:
+        self.ended_early = reason
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.array([row[0] for row in self._rows])
+
+    @property
+    def values(self) -> np.ndarray:
+        return np.array([row[1:] for row in self._rows]).reshape(len(self._rows), -1)
+
+    def column(self, variable: str) -> np.ndarray:
+        """Recorded values of ``variable`` ("component.variable")."""
+        return np.array([row[self.columns.index(variable)] for row in self._rows])
+
+
+class ProgressBar:
+    """A tqdm bar over the steps; hidden when stderr is not a terminal or ``disable``."""
+
+    def __init__(self, disable: bool | None = None, updates: int = 200) -> None:
+        self._disable = disable
+        self._updates = updates
+        self._bar: tqdm | None = None
+        self._stride = 1
+
+    def simulation_started(self, run: RunInfo) -> None:
+        disable = not sys.stderr.isatty() if self._disable is None else self._disable
+        self._bar = tqdm(total=run.step_count, unit="step", disable=disable, file=sys.stderr)
+        self._stride = max(1, run.step_count // self._updates)
+
+    def step_completed(self, step: int, time: float) -> None:
+        if step % self._stride == 0:
+            self._bar.update(step - self._bar.n)
+
+    def simulation_finished(self, time: float) -> None:
+        self._bar.update(self._bar.total - self._bar.n)
+        self._bar.close()
+
+    def simulation_aborted(self, time: float, reason: str) -> None:
+        self._bar.close()
