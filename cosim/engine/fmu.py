@@ -1,1 +1,326 @@
+"""FMI 2.0 / 3.0 Co-Simulation FMUs as components (the only engine module that imports fmpy).
 
+Value references are resolved once into ctypes arrays; get/set/do_step call FMPy's
+low-level functions (``fmi2GetReal``, ``fmi3DoStep``, ...) with those arrays, so the hot
+path builds no ctypes objects. FMPy raises on any status worse than Warning; that becomes a
+``ComponentError`` naming this component, the simulation time, the FMI function and the
+FMU's recent log messages (captured through the logger callback).
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections import deque
+from collections.abc import Mapping, Sequence
+from ctypes import POINTER, byref, c_double
+from dataclasses import dataclass
+from pathlib import Path
+
+import fmpy
+import numpy as np
+from fmpy import calloc, free
+from fmpy.fmi1 import FMICallException
+from fmpy import fmi2, fmi3
+
+from .errors import ComponentError, ConfigurationError
+from .variables import Causality, Variable, VariableType
+
+_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+_CAUSALITIES = {
+    "input": Causality.INPUT,
+    "output": Causality.OUTPUT,
+    "parameter": Causality.PARAMETER,
+    "structuralParameter": Causality.PARAMETER,
+    "calculatedParameter": Causality.LOCAL,
+    "local": Causality.LOCAL,
+}
+_REAL_TYPES = {"2": "Real", "3": "Float64"}
+
+
+def _value_type(type_name: str) -> VariableType | None:
+    if type_name in ("Real", "Float64", "Float32"):
+        return VariableType.REAL
+    if type_name in ("Integer", "Enumeration") or type_name.startswith(("Int", "UInt")):
+        return VariableType.INTEGER
+    if type_name == "Boolean":
+        return VariableType.BOOLEAN
+    if type_name == "String":
+        return VariableType.STRING
+    return None
+
+
+@dataclass(eq=False)
+class FmuHandle:
+    """Resolved real variables: value references, a value buffer and its C pointer."""
+
+    names: tuple[str, ...]
+    references: object
+    count: int
+    buffer: np.ndarray
+    pointer: object
+    derivative_orders: object
+
+
+class FmuComponent:
+    """One instance of an FMI 2.0 or 3.0 Co-Simulation FMU.
+
+    ``path`` is the .fmu file (or an extracted folder); ``start_values`` maps variable names
+    to values applied before initialisation. The FMU is extracted and instantiated in
+    ``setup`` and freed (and its extraction removed) in ``terminate``.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        name: str,
+        start_values: Mapping[str, float] | None = None,
+        debug_logging: bool = False,
+        log_capacity: int = 50,
+    ) -> None:
+        self.name = name
+        self.path = Path(path)
+        self.model = fmpy.read_model_description(str(path))
+        self._major = self.model.fmiVersion.split(".")[0]
+        if self._major not in _REAL_TYPES:
+            raise ConfigurationError(
+                f"component '{name}': FMI {self.model.fmiVersion} is not supported (2.0, 3.0 are)"
+            )
+        if self.model.coSimulation is None:
+            raise ConfigurationError(f"component '{name}': '{path}' is not a Co-Simulation FMU")
+        self._scalars = {
+            v.name: v for v in self.model.modelVariables
+            if v.causality in _CAUSALITIES and _value_type(v.type) is not None and not v.dimensions
+        }
+        self.variables = {name_: self._describe(v) for name_, v in self._scalars.items()}
+        cs = self.model.coSimulation
+        self.can_save_state = bool(cs.canGetAndSetFMUstate)
+        self.max_input_derivative_order = 1 if self._major == "2" and cs.canInterpolateInputs else 0
+        self.log: deque[str] = deque(maxlen=log_capacity)
+        """The latest log messages of the FMU, as ``[status] category: message``."""
+        self._start_values = dict(start_values or {})
+        self._start_handle = self.resolve(list(self._start_values))
+        self._debug_logging = debug_logging
+        self._fmu = None
+        self._instance = None
+        self._unzip_dir: str | None = None
+        self._states: list = []
+        self._rollback = False
+        self._time = 0.0
+
+    # -- variables ------------------------------------------------------------------------
+
+    def resolve(self, names: Sequence[str]) -> FmuHandle:
+        references = []
+        for variable_name in names:
+            scalar = self._scalars.get(variable_name)
+            if scalar is None:
+                raise ConfigurationError(
+                    f"component '{self.name}' has no variable '{variable_name}'"
+                )
+            if scalar.type != _REAL_TYPES[self._major]:
+                raise ConfigurationError(
+                    f"component '{self.name}': variable '{variable_name}' is {scalar.type}; "
+                    f"only {_REAL_TYPES[self._major]} variables can be exchanged"
+                )
+            references.append(scalar.valueReference)
+        count = len(references)
+        buffer = np.zeros(count)
+        return FmuHandle(
+            names=tuple(names),
+            references=(fmi2.fmi2ValueReference * count)(*references),
+            count=count,
+            buffer=buffer,
+            pointer=buffer.ctypes.data_as(POINTER(c_double)),
+            derivative_orders=(fmi2.fmi2Integer * count)(*([1] * count)),
+        )
+
+    def get(self, handle: FmuHandle, out: np.ndarray) -> None:
+        if not handle.count:
+            return
+        try:
+            if self._major == "2":
+                self._fmu.fmi2GetReal(self._instance, handle.references, handle.count,
+                                      handle.pointer)
+            else:
+                self._fmu.fmi3GetFloat64(self._instance, handle.references, handle.count,
+                                         handle.pointer, handle.count)
+        except FMICallException as error:
+            raise self._error(error) from None
+        out[:] = handle.buffer
+
+    def set(self, handle: FmuHandle, values: np.ndarray) -> None:
+        if not handle.count:
+            return
+        handle.buffer[:] = values
+        try:
+            if self._major == "2":
+                self._fmu.fmi2SetReal(self._instance, handle.references, handle.count,
+                                      handle.pointer)
+            else:
+                self._fmu.fmi3SetFloat64(self._instance, handle.references, handle.count,
+                                         handle.pointer, handle.count)
+        except FMICallException as error:
+            raise self._error(error) from None
+
+    def set_input_derivatives(self, handle: FmuHandle, order: int, values: np.ndarray) -> None:
+        handle.buffer[:] = values
+        for i in range(handle.count):
+            handle.derivative_orders[i] = order
+        try:
+            self._fmu.fmi2SetRealInputDerivatives(self._instance, handle.references,
+                                                  handle.count, handle.derivative_orders,
+                                                  handle.pointer)
+        except FMICallException as error:
+            raise self._error(error) from None
+
+    # -- lifecycle ------------------------------------------------------------------------
+
+    def setup(self, start_time: float, stop_time: float) -> None:
+        self._time = start_time
+        self.log.clear()
+        if self.path.is_dir():
+            unzip_dir = str(self.path)
+        else:
+            unzip_dir = self._unzip_dir = fmpy.extract(str(self.path))
+        options = dict(
+            guid=self.model.guid,
+            unzipDirectory=unzip_dir,
+            modelIdentifier=self.model.coSimulation.modelIdentifier,
+            instanceName=self.name,
+        )
+        try:
+            if self._major == "2":
+                self._fmu = fmi2.FMU2Slave(**options)
+                self._callbacks = self._fmi2_callbacks()
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self._debug_logging)
+                self._instance = self._fmu.component
+                self._fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+                self.set(self._start_handle, np.array(list(self._start_values.values())))
+                self._fmu.enterInitializationMode()
+            else:
+                self._fmu = fmi3.FMU3Slave(**options)
+                self._fmu.instantiate(loggingOn=self._debug_logging, logMessage=self._log_fmi3)
+                self._instance = self._fmu.component
+                self.set(self._start_handle, np.array(list(self._start_values.values())))
+                self._fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+                self._step_flags = tuple(fmi3.fmi3Boolean() for _ in range(3))
+                self._last_time = fmi3.fmi3Float64()
+                self._step_refs = (*map(byref, self._step_flags), byref(self._last_time))
+        except FMICallException as error:
+            raise self._error(error) from None
+        except ComponentError:
+            raise
+        except Exception as error:
+            raise ComponentError(self.name, "instantiate", str(error), start_time,
+                                 tuple(self.log)) from error
+
+    def exit_initialization(self) -> None:
+        try:
+            self._fmu.exitInitializationMode()
+        except FMICallException as error:
+            raise self._error(error) from None
+
+    def do_step(self, time: float, step_size: float) -> None:
+        self._time = time
+        try:
+            if self._major == "2":
+                self._fmu.fmi2DoStep(self._instance, time, step_size,
+                                     fmi2.fmi2False if self._rollback else fmi2.fmi2True)
+            else:
+                self._fmu.fmi3DoStep(self._instance, time, step_size,
+                                     fmi3.fmi3Boolean(not self._rollback), *self._step_refs)
+        except FMICallException as error:
+            raise self._error(error) from None
+        if self._major == "3" and self._step_flags[1].value:
+            raise ComponentError(self.name, "fmi3DoStep", "the FMU requested termination",
+                                 time, tuple(self.log))
+        self._time = time + step_size
+
+    def get_state(self, reuse=None):
+        state = reuse if reuse is not None else (
+            fmi2.fmi2FMUstate() if self._major == "2" else fmi3.fmi3FMUState()
+        )
+        try:
+            if self._major == "2":
+                self._fmu.fmi2GetFMUstate(self._instance, byref(state))
+            else:
+                self._fmu.fmi3GetFMUState(self._instance, byref(state))
+        except FMICallException as error:
+            raise self._error(error) from None
+        if reuse is None:
+            self._states.append(state)
+        self._rollback = True
+        return state
+
+    def set_state(self, state) -> None:
+        try:
+            if self._major == "2":
+                self._fmu.fmi2SetFMUstate(self._instance, state)
+            else:
+                self._fmu.fmi3SetFMUState(self._instance, state)
+        except FMICallException as error:
+            raise self._error(error) from None
+
+    def terminate(self) -> None:
+        """Terminate and free the instance (even if terminating fails), remove the extraction."""
+        if self._fmu is None:
+            return
+        fmu, self._fmu = self._fmu, None
+        try:
+            for state in self._states:
+                if self._major == "2":
+                    fmu.fmi2FreeFMUstate(self._instance, byref(state))
+                else:
+                    fmu.fmi3FreeFMUState(self._instance, byref(state))
+            fmu.terminate()
+        except FMICallException as error:
+            raise self._error(error) from None
+        finally:
+            self._states.clear()
+            self._rollback = False
+            fmu.freeInstance()
+            if self._unzip_dir is not None:
+                shutil.rmtree(self._unzip_dir, ignore_errors=True)
+                self._unzip_dir = None
+
+    # -- helpers --------------------------------------------------------------------------
+
+    def _describe(self, scalar) -> Variable:
+        value_type = _value_type(scalar.type)
+        unit = scalar.unit or (scalar.declaredType.unit if scalar.declaredType else None) or ""
+        start = None
+        if scalar.start is not None and value_type in (VariableType.REAL, VariableType.INTEGER):
+            try:
+                start = float(scalar.start)
+            except ValueError:
+                start = None
+        return Variable(scalar.name, _CAUSALITIES[scalar.causality], value_type, unit, start)
+
+    def _error(self, error: FMICallException) -> ComponentError:
+        status = _STATUS[error.status] if 0 <= error.status < len(_STATUS) else str(error.status)
+        return ComponentError(self.name, error.function, f"status {status}", self._time,
+                              tuple(self.log))
+
+    def _record_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        category_text = category.decode("utf-8", "replace") if category else ""
+        message_text = message.decode("utf-8", "replace") if message else ""
+        self.log.append(f"[{label}] {category_text}: {message_text}")
+
+    def _log_fmi2(self, environment, instance_name, status, category, message) -> None:
+        self._record_log(status, category, message)
+
+    def _log_fmi3(self, environment, status, category, message) -> None:
+        self._record_log(status, category, message)
+
+    def _fmi2_callbacks(self) -> fmi2.fmi2CallbackFunctions:
+        callbacks = fmi2.fmi2CallbackFunctions()
+        callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(self._log_fmi2)
+        callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+        except ImportError:
+            return callbacks
+        addLoggerProxy(byref(callbacks))
+        return callbacks
