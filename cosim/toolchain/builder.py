@@ -1,0 +1,157 @@
+"""`cosim build`: Modelica file -> FMI Co-Simulation FMU, rebuilt only when something changed.
+
+    model.mo --rumoca--> flat DAE --CasADi--> init/stage/outputs C --gcc + runtime/--> .so
+             modelDescription.xml + binaries/ + sources/ --zip--> fmus/<Model>.fmu
+
+The FMU is written to a temporary file and renamed into place, so a failed build leaves the
+previous FMU untouched.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from cosim import __version__
+from cosim.toolchain import codegen, frontend, model_description, symbolic
+
+RUNTIME = Path(__file__).parent / "runtime"
+RUNTIME_SOURCES = ("model.h", "instance.h", "instance.c")
+FMI_FRONT_END = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
+FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+               3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+PLATFORM = {2: "linux64", 3: "x86_64-linux"}
+CACHE_FILE = ".build-hashes.json"
+
+
+class ToolchainError(Exception):
+    """A build that cannot proceed for a reason outside the Modelica source (no compiler, ...)."""
+
+
+@dataclass(frozen=True)
+class BuildResult:
+    model: str
+    fmu: Path
+    rebuilt: bool
+
+
+def _fmi_headers() -> Path:
+    import fmpy  # the FMI headers ship with fmpy; fmpy is not otherwise used by the toolchain
+
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def toolchain_fingerprint() -> str:
+    """Changes whenever the compiler pipeline could produce a different FMU."""
+    digest = hashlib.sha256(__version__.encode())
+    for package in ("rumoca", "casadi"):
+        digest.update(f"{package}={importlib.metadata.version(package)}".encode())
+    for path in sorted(Path(__file__).parent.glob("*.py")) + sorted(RUNTIME.glob("*")):
+        digest.update(path.name.encode() + path.read_bytes())
+    return digest.hexdigest()
+
+
+def source_hash(model_file: Path, fmi_version: int) -> str:
+    """Hash of every .mo file the model can depend on (its folder), the FMI version and the toolchain."""
+    digest = hashlib.sha256(f"fmi{fmi_version}:{toolchain_fingerprint()}".encode())
+    for path in sorted(Path(model_file).parent.glob("*.mo")):
+        digest.update(path.name.encode() + path.read_bytes())
+    digest.update(Path(model_file).name.encode())
+    return digest.hexdigest()
+
+
+def c_compiler() -> str:
+    compiler = os.environ.get("CC", "gcc")
+    if not shutil.which(compiler):
+        raise ToolchainError(f"no C compiler found: '{compiler}' is not on PATH (install gcc or set CC)")
+    return compiler
+
+
+def _compile(compiler: str, sources: Path, output: Path) -> None:
+    command = [compiler, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-I", str(sources),
+               *[str(p) for p in sorted(sources.glob("*.c"))], "-o", str(output), "-lm"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise ToolchainError(f"C compilation failed ({' '.join(command[:2])} ...):\n{result.stderr.strip()}")
+
+
+def build_fmu(model_file: Path, out_dir: Path, fmi_version: int = 2) -> Path:
+    """Compiles ``model_file`` into ``out_dir/<Model>.fmu`` unconditionally; returns its path."""
+    if fmi_version not in FMI_FRONT_END:
+        raise ToolchainError(f"FMI version must be 2 or 3, got {fmi_version}")
+    model_file, out_dir = Path(model_file), Path(out_dir)
+    compiler = c_compiler()
+    flat = frontend.load(model_file)
+    numerics = symbolic.discretize(flat)
+    token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, source_hash(model_file, fmi_version))) + "}"
+    name = flat.name
+    with tempfile.TemporaryDirectory(prefix=f"cosim-build-{name}-") as scratch:
+        root = Path(scratch) / "fmu"
+        sources = root / "sources"
+        codegen.write_model_sources(numerics, token, sources)
+        for file in RUNTIME_SOURCES + (FMI_FRONT_END[fmi_version],):
+            shutil.copy(RUNTIME / file, sources / file)
+        for header in FMI_HEADERS[fmi_version]:
+            shutil.copy(_fmi_headers() / header, sources / header)
+        c_files = sorted(p.name for p in sources.glob("*.c"))
+        binary = root / "binaries" / PLATFORM[fmi_version] / f"{name}.so"
+        binary.parent.mkdir(parents=True)
+        _compile(compiler, sources, binary)
+        tool = (f"cosim {__version__} (rumoca {importlib.metadata.version('rumoca')}, "
+                f"casadi {importlib.metadata.version('casadi')})")
+        layout = codegen.variable_layout(numerics)
+        (root / "modelDescription.xml").write_bytes(model_description.model_description(
+            name, flat.description, token, layout, fmi_version, tool, c_files))
+        if fmi_version == 3:
+            (sources / "buildDescription.xml").write_bytes(model_description.build_description(name, c_files))
+        out_dir.mkdir(parents=True, exist_ok=True)
+        partial = out_dir / f".{name}.fmu.partial"
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    info = zipfile.ZipInfo(str(path.relative_to(root)), date_time=(2020, 1, 1, 0, 0, 0))
+                    info.compress_type = zipfile.ZIP_DEFLATED
+                    archive.writestr(info, path.read_bytes())
+        fmu = out_dir / f"{name}.fmu"
+        partial.replace(fmu)
+    return fmu
+
+
+def models_in(modelica_dir: Path) -> list[Path]:
+    """The .mo files of a folder that define a model (one class per file, named like the file)."""
+    return sorted(p for p in Path(modelica_dir).glob("*.mo") if f"model {p.stem}" in p.read_text())
+
+
+def build_all(modelica_dir: Path, out_dir: Path, fmi_version: int = 2, force: bool = False,
+              only: list[str] | None = None) -> list[BuildResult]:
+    """Builds every model of ``modelica_dir`` whose sources or toolchain changed (all with force)."""
+    out_dir = Path(out_dir)
+    cache_path = out_dir / CACHE_FILE
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    results = []
+    for model_file in models_in(modelica_dir):
+        if only and model_file.stem not in only:
+            continue
+        fmu = out_dir / f"{model_file.stem}.fmu"
+        digest = source_hash(model_file, fmi_version)
+        if not force and fmu.exists() and cache.get(fmu.name) == digest:
+            results.append(BuildResult(model_file.stem, fmu, rebuilt=False))
+            continue
+        build_fmu(model_file, out_dir, fmi_version)
+        cache[fmu.name] = digest
+        cache_path.write_text(json.dumps(cache, indent=1, sort_keys=True))
+        results.append(BuildResult(model_file.stem, fmu, rebuilt=True))
+    if only:
+        missing = set(only) - {r.model for r in results}
+        if missing:
+            raise ToolchainError(f"no Modelica model named {', '.join(sorted(missing))} in {modelica_dir}")
+    return results

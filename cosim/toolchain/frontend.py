@@ -1,0 +1,280 @@
+"""Modelica front end: rumoca compiles a `.mo` file into a flat DAE, read here into typed objects.
+
+rumoca (a Modelica compiler) does the parsing, name resolution, modification and flattening;
+`Model.to_dict(stage="dae")` gives residual equations ``0 = expr`` over states, their
+derivatives, algebraics, inputs and parameters as an expression graph. This module turns
+that graph into small immutable expression trees and reports compiler errors with the
+file, line and column.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal, Union
+
+import rumoca
+
+VariableKind = Literal["state", "algebraic", "input", "parameter"]
+Causality = Literal["input", "output", "parameter", "local"]
+
+
+class ModelicaError(Exception):
+    """A Modelica source the compiler rejects, with its location."""
+
+    def __init__(self, path: Path, line: int | None, column: int | None, message: str):
+        self.path, self.line, self.column, self.message = Path(path), line, column, message
+        where = str(path) + (f":{line}" if line else "") + (f":{column}" if line and column else "")
+        super().__init__(f"{where}: {message}")
+
+
+# ---- expression trees -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Constant:
+    value: float
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A variable of the flat model; ``derivative`` is der() of a state."""
+
+    variable: int
+    derivative: bool = False
+
+
+@dataclass(frozen=True)
+class Operation:
+    """An operator or builtin applied to operands: ``add``, ``greater``, ``sin``, ``if`` ..."""
+
+    operator: str
+    operands: tuple["Expression", ...]
+
+
+Expression = Union[Constant, Reference, Operation]
+
+
+@dataclass(frozen=True)
+class Equation:
+    residual: Expression  # 0 = residual
+    file: str             # file name of the source the equation comes from
+    line: int
+
+    @property
+    def origin(self) -> str:
+        return f"{self.file}:{self.line}"
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    kind: VariableKind
+    causality: Causality
+    start: float
+    fixed: bool
+    unit: str
+    description: str
+    min: float | None
+    max: float | None
+
+
+@dataclass(frozen=True)
+class FlatModel:
+    name: str
+    description: str
+    source: Path
+    variables: tuple[Variable, ...]
+    equations: tuple[Equation, ...]
+    initial_equations: tuple[Equation, ...]
+
+    def of_kind(self, kind: VariableKind) -> list[int]:
+        return [i for i, v in enumerate(self.variables) if v.kind == kind]
+
+
+# ---- reading rumoca's DAE ---------------------------------------------------------------
+
+_BINARY = {"add", "subtract", "multiply", "divide", "power", "greater", "greater_equal",
+           "less", "less_equal", "equal", "not_equal", "and", "or"}
+
+
+class _GraphReader:
+    """Turns rumoca's node table into trees. Builtins and conditionals take their operands
+    from one shared operand list, consumed in node order."""
+
+    def __init__(self, dae: dict, path: Path, text: str):
+        expressions = dae["storage"]["expressions"]
+        self.nodes = expressions["nodes"]
+        self.provenance = expressions["provenance"]
+        self.path = path
+        self.sources = {ident: (Path(name).name, body.encode()) for ident, name, body in dae["source_map"]["files"]}
+        self.operands: dict[int, list[int]] = {}
+        cursor, pool = 0, expressions["operands"]
+        for index, node in enumerate(self.nodes):
+            count = None
+            if "builtin" in node:
+                count = node["builtin"]["operand_count"]
+            elif "conditional" in node:
+                count = node["conditional"]["operand_count"]
+            if count is not None:
+                self.operands[index] = pool[cursor:cursor + count]
+                cursor += count
+        self.trees: dict[int, Expression] = {}
+
+    def location(self, span: dict | None) -> tuple[str, int]:
+        """(file name, line) of a source span."""
+        if not span or span["source"] not in self.sources:
+            return self.path.name, 0
+        name, body = self.sources[span["source"]]
+        return name, body[: span["start"]].count(b"\n") + 1
+
+    def tree(self, index: int) -> Expression:
+        if index not in self.trees:
+            self.trees[index] = self._build(index)
+        return self.trees[index]
+
+    def _build(self, index: int) -> Expression:
+        node = self.nodes[index]
+        kind, body = next(iter(node.items()))
+        if kind == "literal":
+            value = next(iter(body.values()))
+            if isinstance(value, bool):
+                return Constant(float(value))
+            if not isinstance(value, (int, float)):
+                raise self._unsupported(index, f"literal {value!r}")
+            return Constant(float(value))
+        if kind == "coordinate":
+            role, variable = next(iter(body.items()))
+            return Reference(variable, derivative=(role == "derivative"))
+        if kind == "binary":
+            if body["operator"] not in _BINARY:
+                raise self._unsupported(index, f"operator {body['operator']!r}")
+            return Operation(body["operator"], (self.tree(body["lhs"]), self.tree(body["rhs"])))
+        if kind == "unary":
+            return Operation(body["operator"], (self.tree(body["operand"]),))
+        if kind == "builtin":
+            return Operation(body["builtin"], tuple(self.tree(i) for i in self.operands[index]))
+        if kind == "conditional":
+            if body["operand_count"] != 3:
+                raise self._unsupported(index, "if-expression with elseif branches")
+            return Operation("if", tuple(self.tree(i) for i in self.operands[index]))
+        raise self._unsupported(index, f"expression of kind {kind!r}")
+
+    def _unsupported(self, index: int, what: str) -> ModelicaError:
+        provenance = self.provenance[index] if index < len(self.provenance) else None
+        name, line = self.location(provenance.get("span") if isinstance(provenance, dict) else None)
+        return ModelicaError(self.path.with_name(name), line or None, None, f"{what} is not supported by cosim's Modelica compiler")
+
+
+def _constant_value(reader: _GraphReader, node: int | None, what: str) -> float | None:
+    """Value of an attribute expression that may only involve literals."""
+    if node is None:
+        return None
+    tree = reader.tree(node)
+    try:
+        return _evaluate(tree)
+    except _NotConstant as exc:
+        raise ModelicaError(reader.path, None, None,
+                            f"{what} depends on another variable ({exc}); only constant expressions are supported") from None
+
+
+class _NotConstant(Exception):
+    pass
+
+
+_EVALUATE = {
+    "add": lambda a, b: a + b, "subtract": lambda a, b: a - b, "multiply": lambda a, b: a * b,
+    "divide": lambda a, b: a / b, "power": lambda a, b: a ** b, "negate": lambda a: -a,
+}
+
+
+def _evaluate(tree: Expression) -> float:
+    if isinstance(tree, Constant):
+        return tree.value
+    if isinstance(tree, Reference):
+        raise _NotConstant(f"variable #{tree.variable}")
+    if tree.operator not in _EVALUATE:
+        raise _NotConstant(tree.operator)
+    return float(_EVALUATE[tree.operator](*(_evaluate(o) for o in tree.operands)))
+
+
+def _model_description(text: str, name: str) -> str:
+    match = re.search(rf"\bmodel\s+{re.escape(name)}\s*\"([^\"]*)\"", text)
+    return match.group(1) if match else ""
+
+
+def _locate(text: str, message: str) -> int | None:
+    """Line of the first identifier quoted in a compiler message, for errors rumoca reports
+    without a position."""
+    for name in re.findall(r"'([A-Za-z_][\w.]*)'", message):
+        for number, line in enumerate(text.splitlines(), start=1):
+            code = line.split("//")[0]
+            if re.search(rf"(?<![\w.]){re.escape(name)}(?![\w])", code):
+                return number
+    return None
+
+
+def _first_line(message: str) -> str:
+    return next((ln.strip() for ln in message.splitlines() if ln.strip()), message)
+
+
+def check_syntax(path: Path, text: str) -> None:
+    """Raises ModelicaError at the first syntax error rumoca finds."""
+    for diagnostic in rumoca.validate_source(text):
+        if diagnostic.level == "error":
+            detail = re.findall(r"╰── (.*)", diagnostic.message)
+            message = detail[0] if detail else _first_line(diagnostic.message)
+            raise ModelicaError(path, diagnostic.line, diagnostic.column, message)
+
+
+def load(path: Path, model: str | None = None) -> FlatModel:
+    """Compiles the Modelica class ``model`` (default: the file's stem) from ``path``."""
+    path = Path(path)
+    name = model or path.stem
+    text = path.read_text()
+    check_syntax(path, text)
+    try:
+        compiled = rumoca.Session().load(str(path), model=name)
+    except rumoca.RumocaError as exc:
+        message = _first_line(str(exc)).removeprefix(f"{name} could not be compiled: ")
+        raise ModelicaError(path, _locate(text, message), None, message) from None
+    dae = compiled.to_dict(stage="dae")
+    reader = _GraphReader(dae, path, text)
+    storage = dae["storage"]
+    variables = []
+    for raw in storage["variables"]:
+        attributes = raw["attributes"]
+        role = raw["role"]
+        kind = {"output": "algebraic", "local": "algebraic"}.get(role, role)
+        if kind not in ("state", "algebraic", "input", "parameter"):
+            raise ModelicaError(path, None, None, f"variable {raw['name']}: role {role!r} is not supported")
+        value_node = attributes["binding"] if kind == "parameter" and attributes["binding"] is not None else attributes["start"]
+        start = _constant_value(reader, value_node, f"the value of {raw['name']}") or 0.0
+        fixed = attributes["fixed"]
+        causality = attributes["causality"]
+        variables.append(Variable(
+            name=raw["name"], kind=kind,
+            causality=causality if causality in ("input", "output", "parameter") else "local",
+            start=start, fixed=bool(fixed[0]) if fixed else kind == "state",
+            unit=attributes["unit"] or "", description=attributes["description"] or "",
+            min=_constant_value(reader, attributes["min"], f"min of {raw['name']}"),
+            max=_constant_value(reader, attributes["max"], f"max of {raw['name']}"),
+        ))
+
+    def equations(key: str) -> tuple[Equation, ...]:
+        found = []
+        for operation in storage[key]:
+            if "residual" not in operation:
+                raise ModelicaError(path, None, None, f"equation kind {next(iter(operation))!r} is not supported")
+            body = operation["residual"]
+            found.append(Equation(reader.tree(body["residual"]), *reader.location(body["provenance"].get("span"))))
+        return tuple(found)
+
+    if storage["discrete_real_equations"] or storage["time_events"] or storage["clocks"] or storage["delays"]:
+        raise ModelicaError(path, None, None, "discrete-time equations, clocks, delays and when-clauses are not supported")
+    return FlatModel(
+        name=name, description=_model_description(text, name), source=path,
+        variables=tuple(variables), equations=equations("continuous_equation_operations"),
+        initial_equations=equations("initialization_equation_operations"),
+    )

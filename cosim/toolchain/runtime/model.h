@@ -1,0 +1,52 @@
+/* model.h: what the code generated for one Modelica model provides to the generic runtime.
+ *
+ * The generator (cosim.toolchain.codegen) writes model.c, which defines MODEL below, and
+ * model_equations.c (CasADi-generated numerics). Nothing in this runtime is model-specific.
+ *
+ * Storage: every FMU variable lives in one array `values`, indexed by its value reference:
+ *   [ x (n_x states) | z (n_z algebraics, outputs included) | u (n_u inputs) |
+ *     p (n_p parameters) | xdot (n_x state derivatives) ]
+ * The Newton unknowns of one Radau IIA step are W = [K_1..K_s, Zr_1..Zr_s], K_i the state
+ * derivatives and Zr_i the algebraics left implicit, at stage i.
+ */
+#ifndef COSIM_MODEL_H
+#define COSIM_MODEL_H
+
+#include <stddef.h>
+
+/* Signature of a CasADi-generated function (casadi_int = long long, casadi_real = double). */
+typedef int (*casadi_fn)(const double **arg, double **res, long long *iw, double *w, int mem);
+typedef int (*casadi_work_fn)(long long *sz_arg, long long *sz_res, long long *sz_iw, long long *sz_w);
+
+typedef struct {
+    casadi_fn eval;
+    casadi_work_fn work;
+} GeneratedFunction;
+
+typedef struct {
+    const char *model_name;
+    const char *instantiation_token; /* FMI 2 guid / FMI 3 instantiationToken */
+    int n_x, n_z, n_u, n_p;
+    int n_zr;        /* algebraics solved by Newton (the rest are explicit functions) */
+    int n_free;      /* states whose start value is computed at initialisation */
+    int n_stages;    /* Radau IIA stages s */
+    int n_values;    /* 2 n_x + n_z + n_u + n_p */
+    const char *const *names;     /* [n_values] variable name per value reference */
+    const double *start;          /* [n_values] start values */
+    const int *zr_index;          /* [n_zr] index into z of each implicit algebraic */
+    const int *free_index;        /* [n_free] index into x of each free state */
+    const char *const *equation_origin; /* [n_x + n_zr] "File.mo:line" of each residual */
+    /* init(v, x, u, p, t) -> (r, dr/dv); v = [xdot; zr; x_free], r = [F; initial equations] */
+    GeneratedFunction init;
+    /* stage(W, x0, u, p, t0, h) -> (G, dG/dW), dense */
+    GeneratedFunction stage;
+    /* outputs(xdot, x, zr, u, p, t) -> z: every algebraic, explicit ones evaluated */
+    GeneratedFunction outputs;
+    /* Radau IIA weights: x1 = x0 + h * sum_j b_j K_j (stiffly accurate: b = last row of A). */
+    const double *b;
+    int order;       /* order of the method, for the step-doubling error estimate */
+} ModelInfo;
+
+extern const ModelInfo MODEL;
+
+#endif
