@@ -1,0 +1,189 @@
+"""Planar two-link chain of either phase: geometry, forward/inverse kinematics (5)-(6).
+
+Joint angles of a leg are always the 3-vector q = (hip, knee, ankle) (rad):
+  ankle q[2]: absolute angle of the shank (ankle -> knee) from the ground's +x axis,
+             the paper's theta3; it grows with plantar flexion (foot flat on the ground).
+  knee  q[1]: angle of the thigh (knee -> hip) relative to the shank, the paper's
+             theta2; > 0 is flexion with the knee ahead of the hip-ankle line.
+  hip   q[0]: angle of the thigh relative to the upright trunk, > 0 is extension
+             (thigh rotated clockwise, knee behind the hip).
+The trunk stays upright and the foot flat, so q[0] + q[1] + q[2] = pi/2 always; each
+phase integrates two of the three angles and the third follows (`full_angles`).
+
+A phase is a `Chain`: base point, proximal link A, distal link B, and chain angles
+qa (absolute, of link A) and qb (of B relative to A) = signs * (two joint angles) + offsets.
+  stance: base = ankle on the ground, A = shank, B = thigh (+ body mass at the hip),
+          (qa, qb) = (theta3, theta2): the paper's eq. (5)-(11) exactly.
+  swing:  base = hip, A = thigh, B = shank, (qa, qb) = (-theta1 - pi/2, -theta2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import Enum
+
+import numpy as np
+
+from .params import LegParameters
+
+HIP, KNEE, ANKLE = 0, 1, 2
+
+
+class Phase(Enum):
+    """Which end of the leg is fixed: the ankle ("stance", legon) or the hip ("swing", legoff)."""
+
+    STANCE = "stance"
+    SWING = "swing"
+
+
+JOINTS = {Phase.STANCE: (ANKLE, KNEE), Phase.SWING: (HIP, KNEE)}
+"""The two joint angles each phase integrates, in the chain's order."""
+
+
+class UnreachableError(ValueError):
+    """An inverse-kinematics target lies outside the leg's reach."""
+
+
+@dataclass(frozen=True)
+class Link:
+    """Rigid link: mass (kg), length (m), centre of mass distance from its chain-proximal
+    joint (m), inertia about the centre of mass (kg m^2)."""
+
+    mass: float
+    length: float
+    com: float
+    inertia: float
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A leg in one phase (see module docstring). `joints` index q = (hip, knee, ankle)."""
+
+    phase: Phase
+    joints: tuple[int, int]
+    signs: tuple[float, float]
+    offsets: tuple[float, float]
+    proximal: Link
+    distal: Link
+    gravity: float
+
+    def chain_angles(self, q2: np.ndarray) -> np.ndarray:
+        """(qa, qb) (rad) from the chain's two joint angles q2 (rad)."""
+        return np.asarray(self.signs) * q2 + np.asarray(self.offsets)
+
+    def joint_angles(self, qc: np.ndarray) -> np.ndarray:
+        """Inverse of `chain_angles` (signs are +-1)."""
+        return np.asarray(self.signs) * (np.asarray(qc) - np.asarray(self.offsets))
+
+
+def chain(params: LegParameters, phase: Phase) -> Chain:
+    """The two-link chain of `params` in `phase`."""
+    p = params
+    if phase is Phase.STANCE:
+        shank = Link(p.m2, p.l2, p.l2 - p.lc2, p.I2)
+        # Thigh from the knee, with the body mass lumped at its hip end.
+        m = p.m1 + p.body_mass
+        c_thigh = p.l1 - p.lc1
+        com = (p.m1 * c_thigh + p.body_mass * p.l1) / m
+        inertia = p.I1 + p.m1 * (c_thigh - com) ** 2 + p.body_mass * (p.l1 - com) ** 2
+        thigh = Link(m, p.l1, com, inertia)
+        return Chain(phase, JOINTS[phase], (1.0, 1.0), (0.0, 0.0), shank, thigh, p.gravity)
+    thigh = Link(p.m1, p.l1, p.lc1, p.I1)
+    shank = Link(p.m2, p.l2, p.lc2, p.I2)
+    return Chain(phase, JOINTS[phase], (-1.0, -1.0), (-np.pi / 2, 0.0), thigh, shank, p.gravity)
+
+
+def chains(params: LegParameters, legs: int) -> dict[Phase, Chain]:
+    """The chain of each phase for a walk on `legs` legs (1: the paper's single stance
+    leg; 2: walking, where the stance leg also carries the swing leg's mass as a point
+    mass at the hip; the swing leg's motion relative to the hip is not fed back)."""
+    if legs not in (1, 2):
+        raise ValueError(f"legs must be 1 or 2, got {legs}")
+    carried = replace(params, body_mass=params.body_mass + (legs - 1) * (params.m1 + params.m2))
+    return {Phase.STANCE: chain(carried, Phase.STANCE), Phase.SWING: chain(params, Phase.SWING)}
+
+
+@dataclass(frozen=True)
+class LegState:
+    """Measured state of one leg: joint angles q (rad) and rates qd (rad/s), each the
+    3-vector (hip, knee, ankle) satisfying hip + knee + ankle = pi/2."""
+
+    q: np.ndarray
+    qd: np.ndarray
+
+
+def full_angles(ch: Chain, q2: np.ndarray, qd2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """3-vectors (hip, knee, ankle) of angles (rad) and rates (rad/s) from the chain's two,
+    using hip + knee + ankle = pi/2 (upright trunk, flat foot)."""
+    q, qd = np.zeros(3), np.zeros(3)
+    q[list(ch.joints)], qd[list(ch.joints)] = q2, qd2
+    free = ({HIP, KNEE, ANKLE} - set(ch.joints)).pop()
+    q[free] = np.pi / 2 - np.sum(q2)
+    qd[free] = -np.sum(qd2)
+    return q, qd
+
+
+def _u(a: float) -> np.ndarray:
+    return np.array([np.cos(a), np.sin(a)])
+
+
+def _w(a: float) -> np.ndarray:
+    return np.array([-np.sin(a), np.cos(a)])
+
+
+def knee_position(ch: Chain, q2: np.ndarray) -> np.ndarray:
+    """Knee position relative to the chain's base (m)."""
+    qa, _ = ch.chain_angles(q2)
+    return ch.proximal.length * _u(qa)
+
+
+def tip_position(ch: Chain, q2: np.ndarray) -> np.ndarray:
+    """Chain tip relative to its base (m): hip above the ankle in stance (eq. 5), ankle
+    below the hip in swing."""
+    qa, qb = ch.chain_angles(q2)
+    return ch.proximal.length * _u(qa) + ch.distal.length * _u(qa + qb)
+
+
+def jacobian(ch: Chain, q2: np.ndarray) -> np.ndarray:
+    """d tip / d q2 (m/rad), 2x2; eq. (6) in stance, columns (theta3, theta2)."""
+    qa, qb = ch.chain_angles(q2)
+    wa, wab = ch.proximal.length * _w(qa), ch.distal.length * _w(qa + qb)
+    return np.column_stack([wa + wab, wab]) * np.asarray(ch.signs)
+
+
+def jacobian_dot_qdot(ch: Chain, q2: np.ndarray, qd2: np.ndarray) -> np.ndarray:
+    """dJ/dt qd (m/s^2): tip acceleration at zero joint acceleration."""
+    qa, qb = ch.chain_angles(q2)
+    wa, wb = np.asarray(ch.signs) * qd2
+    return -(ch.proximal.length * _u(qa) * wa**2 + ch.distal.length * _u(qa + qb) * (wa + wb) ** 2)
+
+
+def inverse_kinematics(ch: Chain, target: np.ndarray) -> np.ndarray:
+    """The chain's two joint angles (rad) putting the tip at `target` (m, relative to the
+    base), knee flexed (theta2 >= 0). Raises UnreachableError outside the annulus."""
+    la, lb = ch.proximal.length, ch.distal.length
+    x, z = target
+    d = float(np.hypot(x, z))
+    lo, hi = abs(la - lb), la + lb
+    if not lo - 1e-12 <= d <= hi + 1e-12:
+        raise UnreachableError(
+            f"{ch.phase.value} leg: target ({x:.4f}, {z:.4f}) m is at {d:.4f} m from the "
+            f"{'ankle' if ch.phase is Phase.STANCE else 'hip'}, outside the reach "
+            f"[{lo:.4f}, {hi:.4f}] m"
+        )
+    c = np.clip((d * d - la * la - lb * lb) / (2 * la * lb), -1.0, 1.0)
+    qb = ch.signs[1] * np.arccos(c)  # knee flexion theta2 >= 0 in both phases
+    qa = np.arctan2(z, x) - np.arctan2(lb * np.sin(qb), la + lb * np.cos(qb))
+    return ch.joint_angles(np.array([qa, qb]))
+
+
+def joint_reference(
+    ch: Chain, p: np.ndarray, v: np.ndarray, a: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint angles (rad), rates (rad/s), accelerations (rad/s^2) for a tip path with
+    position p (m), velocity v (m/s), acceleration a (m/s^2), relative to the base."""
+    q = inverse_kinematics(ch, p)
+    J = jacobian(ch, q)
+    qd = np.linalg.solve(J, v)
+    qdd = np.linalg.solve(J, a - jacobian_dot_qdot(ch, q, qd))
+    return q, qd, qdd

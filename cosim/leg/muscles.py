@@ -1,0 +1,108 @@
+"""Muscle geometry (eqs. 1, 3, 4) and the static force -> motor position relation.
+
+Muscles are ordered MUSCLES; muscle torques T = (T1..T5), eq. (1):
+T_i = (e_i - f_i) r for the pairs i = 1..4, T5 = e5 r. Joint torques over
+(hip, knee, ankle) are tau = TORQUE_MAP @ T, so tau = moment_arms(r) @ f.
+Sign convention: the joint-side cable displacement is x_joint = M^T q; a muscle's
+stretch is x_motor - x_joint, so a muscle whose torque turns a joint positively
+slackens when the joint turns that way, and sum(f * xdot_joint) = tau . qdot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MUSCLES = ("e1", "f1", "e2", "f2", "e3", "f3", "e4", "f4", "e5")
+
+# Rows hip, knee, ankle; columns T1..T5 (eqs. 3 and 4 merged over the shared knee).
+TORQUE_MAP = np.array(
+    [
+        [1, 0, 1, 0, 0],
+        [0, 1, 1, 0, 1],
+        [0, 0, 0, 1, 1],
+    ],
+    dtype=float,
+)
+
+
+def pair_matrix(r: float) -> np.ndarray:
+    """5x9 map from muscle forces (N) to muscle torques T (N m), eq. (1)."""
+    E = np.zeros((5, 9))
+    for i in range(4):
+        E[i, 2 * i], E[i, 2 * i + 1] = r, -r
+    E[4, 8] = r
+    return E
+
+
+def moment_arms(r: float) -> np.ndarray:
+    """Signed 3x9 moment-arm matrix M (m): tau = M @ f, x_joint = M.T @ q."""
+    return TORQUE_MAP @ pair_matrix(r)
+
+
+def forces_from_torques(T: np.ndarray, r: float, pretension: np.ndarray) -> np.ndarray:
+    """Muscle forces (N) realising muscle torques T (N m): each pair's slack side carries
+    its pretension (N, 4 pairs), the other side pretension + |T|/r; e5 = T5 / r."""
+    f = np.empty(9)
+    f[0:8:2] = pretension + np.maximum(T[:4], 0) / r
+    f[1:8:2] = pretension + np.maximum(-T[:4], 0) / r
+    f[8] = T[4] / r
+    return f
+
+
+@dataclass(frozen=True)
+class MuscleParameters:
+    """Static muscle model of the FMU: motor cable -> spring K (N/m) with progressive
+    cubic term K3 (N/m^3) -> mass -> tendon K_tendon (N/m) -> joint side. Pull-only.
+    rest_length (m): the muscle's own length; a spring stretch beyond it is reported."""
+
+    K: float = 3000.0
+    K3: float = 0.0
+    K_tendon: float = 1e5
+    rest_length: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not (self.K > 0 and self.K3 >= 0 and self.K_tendon > 0 and self.rest_length > 0):
+            raise ValueError(f"invalid MuscleParameters {self}")
+
+
+def spring_stretch(force: np.ndarray, mp: MuscleParameters) -> np.ndarray:
+    """Spring stretch s >= 0 (m) with K s + K3 s^3 = max(f, 0) (N). Newton from f/K,
+    which lies above the root of this convex function, so it decreases monotonically."""
+    f = np.maximum(np.asarray(force, dtype=float), 0.0)
+    s = f / mp.K
+    for _ in range(50):
+        step = (mp.K * s + mp.K3 * s**3 - f) / (mp.K + 3 * mp.K3 * s**2)
+        s = s - step
+        if np.all(np.abs(step) <= 1e-15 + 1e-13 * s):
+            break
+    return s
+
+
+def total_stretch(force: np.ndarray, mp: MuscleParameters) -> np.ndarray:
+    """Static cable stretch x_motor - x_joint (m) at force f (N): s(f) + f / K_tendon."""
+    f = np.maximum(np.asarray(force, dtype=float), 0.0)
+    return spring_stretch(f, mp) + f / mp.K_tendon
+
+
+def stretch_compliance(force: np.ndarray, mp: MuscleParameters) -> np.ndarray:
+    """d total_stretch / df (m/N): 1 / (K + 3 K3 s^2) + 1 / K_tendon (0 where f < 0)."""
+    s = spring_stretch(force, mp)
+    c = 1.0 / (mp.K + 3 * mp.K3 * s**2) + 1.0 / mp.K_tendon
+    return np.where(np.asarray(force) >= 0, c, 0.0)
+
+
+def motor_reference(
+    force: np.ndarray,
+    force_rate: np.ndarray,
+    x_joint: np.ndarray,
+    xd_joint: np.ndarray,
+    mp: MuscleParameters,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Motor cable position (m) and velocity (m/s) references for muscle force references
+    f (N) with rate fdot (N/s): x_motor = x_joint + total_stretch(f),
+    xdot_motor = xdot_joint + total_stretch'(f) fdot. A push (f < 0) can at best be slack."""
+    x = np.asarray(x_joint) + total_stretch(force, mp)
+    xd = np.asarray(xd_joint) + stretch_compliance(force, mp) * np.asarray(force_rate)
+    return x, xd

@@ -1,0 +1,141 @@
+"""Forward simulation of the leg(s) under muscle forces, advanced one communication step
+at a time with classical RK4 (forces and external force held constant over the step).
+
+legs=1: the paper's single stance leg, ankle fixed at the origin.
+legs=2: walking. The stance leg carries the body (its chain includes the swing leg's
+mass at the hip); the swing leg hangs from the hip and feels its acceleration. At each
+planned switch time k T the swing foot touches down where it is (projected onto the
+ground z = 0) and becomes the stance foot; the hip position and velocity are kept (the
+new stance angles follow by inverse kinematics, their rates by J^-1 v_hip: an
+inelastic touchdown that stops the foot), while the old stance leg lifts off with its
+joint angles and rates unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import forward_dynamics
+from .kinematics import (
+    LegState,
+    Phase,
+    chains,
+    full_angles,
+    inverse_kinematics,
+    jacobian,
+    jacobian_dot_qdot,
+    tip_position,
+)
+from .muscles import moment_arms
+from .params import LegParameters
+from .trajectory import GaitParameters, foothold, stance_target, step_index, swing_target
+
+
+class Simulator:
+    """Leg forward dynamics. State starts on the plan of `gait` at t = 0 (or at `legs0`)."""
+
+    def __init__(
+        self,
+        params: LegParameters,
+        gait: GaitParameters,
+        legs: int = 2,
+        substeps: int = 1,
+        legs0: tuple[LegState, ...] | None = None,
+    ) -> None:
+        self.params, self.gait, self.n_legs, self.substeps = params, gait, legs, substeps
+        self.chains = chains(params, legs)
+        self._M = moment_arms(params.r)
+        self.time = 0.0
+        self.step_index = 0
+        self.stance = 0  # which leg stands
+        self.foot = foothold(gait, 0)  # stance foot, world frame (m)
+        if legs0 is None:
+            legs0 = self._planned_start()
+        sw = 1 - self.stance
+        parts = [legs0[self.stance].q[list(self.chains[Phase.STANCE].joints)],
+                 legs0[self.stance].qd[list(self.chains[Phase.STANCE].joints)]]
+        if legs == 2:
+            parts += [legs0[sw].q[list(self.chains[Phase.SWING].joints)],
+                      legs0[sw].qd[list(self.chains[Phase.SWING].joints)]]
+        self.y = np.concatenate(parts)
+
+    def _planned_start(self) -> tuple[LegState, ...]:
+        out = []
+        for phase, target in ((Phase.STANCE, stance_target(self.gait, 0, 0.0)),
+                              (Phase.SWING, swing_target(self.gait, 0, 0.0)))[: self.n_legs]:
+            ch = self.chains[phase]
+            q = inverse_kinematics(ch, target.p)
+            qd = np.linalg.solve(jacobian(ch, q), target.v)
+            out.append(LegState(*full_angles(ch, q, qd)))
+        return tuple(out)
+
+    @property
+    def legs(self) -> tuple[LegState, ...]:
+        """Current state of each leg (leg order, not phase order)."""
+        y = self.y
+        states = {self.stance: LegState(*full_angles(self.chains[Phase.STANCE], y[0:2], y[2:4]))}
+        if self.n_legs == 2:
+            states[1 - self.stance] = LegState(*full_angles(self.chains[Phase.SWING], y[4:6], y[6:8]))
+        return tuple(states[j] for j in range(self.n_legs))
+
+    @property
+    def hip(self) -> tuple[np.ndarray, np.ndarray]:
+        """Hip position (m) and velocity (m/s), world frame."""
+        ch, q, qd = self.chains[Phase.STANCE], self.y[0:2], self.y[2:4]
+        return self.foot + tip_position(ch, q), jacobian(ch, q) @ qd
+
+    def swing_foot(self) -> np.ndarray:
+        """Swing foot (ankle) position (m), world frame."""
+        return self.hip[0] + tip_position(self.chains[Phase.SWING], self.y[4:6])
+
+    def muscle_displacement(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint-side muscle displacements x_joint = M^T q (m) and their rates (m/s), one
+        row of 9 per leg."""
+        legs = self.legs
+        return (np.array([self._M.T @ s.q for s in legs]), np.array([self._M.T @ s.qd for s in legs]))
+
+    def _derivative(self, y: np.ndarray, forces: np.ndarray, force: np.ndarray) -> np.ndarray:
+        st = self.chains[Phase.STANCE]
+        tau = self._M @ forces[self.stance]
+        qdd = forward_dynamics(st, y[0:2], y[2:4], tau[list(st.joints)], force)
+        if self.n_legs == 1:
+            return np.r_[y[2:4], qdd]
+        a_hip = jacobian(st, y[0:2]) @ qdd + jacobian_dot_qdot(st, y[0:2], y[2:4])
+        sw = self.chains[Phase.SWING]
+        tau_sw = (self._M @ forces[1 - self.stance])[list(sw.joints)]
+        qdd_sw = forward_dynamics(sw, y[4:6], y[6:8], tau_sw, base_acceleration=a_hip)
+        return np.r_[y[2:4], qdd, y[6:8], qdd_sw]
+
+    def step(self, forces: np.ndarray, h: float, external_force=(0.0, 0.0)) -> tuple[LegState, ...]:
+        """Advance by h (s) under muscle forces (N, shape (legs, 9), MUSCLES order) and an
+        external force on the hip (N, world frame), both held over the step. Returns the
+        new leg states."""
+        forces = np.asarray(forces, dtype=float).reshape(self.n_legs, 9)
+        F = np.asarray(external_force, dtype=float)
+        dt = h / self.substeps
+        y = self.y
+        for _ in range(self.substeps):
+            k1 = self._derivative(y, forces, F)
+            k2 = self._derivative(y + dt / 2 * k1, forces, F)
+            k3 = self._derivative(y + dt / 2 * k2, forces, F)
+            k4 = self._derivative(y + dt * k3, forces, F)
+            y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.y = y
+        self.time += h
+        if self.n_legs == 2 and step_index(self.gait, self.time) != self.step_index:
+            self._switch()
+        return self.legs
+
+    def _switch(self) -> None:
+        st, sw = self.chains[Phase.STANCE], self.chains[Phase.SWING]
+        hip_p, hip_v = self.hip
+        new_foot = np.array([self.swing_foot()[0], 0.0])
+        q_new = inverse_kinematics(st, hip_p - new_foot)
+        qd_new = np.linalg.solve(jacobian(st, q_new), hip_v)
+        q_old, qd_old = full_angles(st, self.y[0:2], self.y[2:4])
+        lifted = list(sw.joints)
+        self.y = np.r_[q_new, qd_new, q_old[lifted], qd_old[lifted]]
+        self.foot = new_foot
+        self.stance = 1 - self.stance
+        self.step_index = step_index(self.gait, self.time)
+
