@@ -53,7 +53,6 @@ def _value_type(type_name: str) -> VariableType | None:
 class FmuHandle:
     """Resolved real variables: value references, a value buffer and its C pointer."""
 
-    names: tuple[str, ...]
     references: object
     count: int
     buffer: np.ndarray
@@ -126,7 +125,6 @@ class FmuComponent:
         count = len(references)
         buffer = np.zeros(count)
         return FmuHandle(
-            names=tuple(names),
             references=(fmi2.fmi2ValueReference * count)(*references),
             count=count,
             buffer=buffer,

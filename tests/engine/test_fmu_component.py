@@ -1,0 +1,81 @@
+"""FMUs built by the project's Modelica->FMU toolchain, run in the engine and by fmpy.
+
+Skipped until ``build_fmu(model_file, out_dir, fmi_version=2|3) -> Path`` can be imported
+from ``cosim.toolchain`` (or ``cosim.toolchain.builder``); then an engine run must equal ``fmpy.simulate_fmu`` at the same step to 1e-12.
+"""
+
+import numpy as np
+import pytest
+
+from cosim.engine import (
+    Causality, Execution, FmuComponent, Jacobi, Recorder, System, Table,
+)
+
+try:
+    from cosim.toolchain import build_fmu
+except ImportError:
+    try:
+        from cosim.toolchain.builder import build_fmu
+    except ImportError:
+        build_fmu = None
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(build_fmu is None, reason="cosim.toolchain.build_fmu is not available yet"),
+]
+
+LAG = """model Lag
+  parameter Real T(unit = "s") = 0.5;
+  input Real u(start = 0);
+  output Real y(start = 0, fixed = true);
+equation
+  der(y) = (u - y) / T;
+end Lag;
+"""
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def lag_fmu(request, tmp_path):
+    model = tmp_path / "Lag.mo"
+    model.write_text(LAG)
+    return build_fmu(model, tmp_path / f"fmi{request.param}", fmi_version=request.param)
+
+
+def test_engine_run_equals_fmpy_simulate(lag_fmu):
+    import fmpy
+
+    h, stop, start_values = 1e-3, 1.0, {"u": 1.0, "T": 0.25}
+    reference = fmpy.simulate_fmu(str(lag_fmu), start_time=0.0, stop_time=stop, step_size=h,
+                                  output_interval=h, start_values=start_values, output=["y"])
+    lag = FmuComponent(lag_fmu, "lag", start_values=start_values)
+    assert lag.variables["u"].causality is Causality.INPUT
+    assert lag.variables["T"].unit == "s"
+    table = Table()
+    Execution(System([lag], []), Jacobi(), h, 0.0, stop,
+              observers=[Recorder(["lag.y"], sinks=[table])]).run()
+    np.testing.assert_allclose(table.times, reference["time"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(table.column("lag.y"), reference["y"], rtol=0, atol=1e-12)
+    assert abs(table.column("lag.y")[-1] - (1 - np.exp(-stop / 0.25))) < 1e-2
+
+
+def test_state_restore_repeats_a_step_exactly(lag_fmu):
+    lag = FmuComponent(lag_fmu, "lag", start_values={"u": 1.0})
+    if not lag.can_save_state:
+        pytest.skip("the FMU cannot get and set its state")
+    y, out = lag.resolve(["y"]), np.zeros(1)
+    lag.setup(0.0, 1.0)
+    lag.exit_initialization()
+    state = lag.get_state()
+    lag.do_step(0.0, 0.1)
+    lag.get(y, out)
+    first = out[0]
+    lag.set_state(state)
+    lag.do_step(0.0, 0.1)
+    lag.get(y, out)
+    lag.terminate()
+    assert out[0] == first > 0.0
+
+
+def test_unknown_variable_is_rejected_by_name(lag_fmu):
+    lag = FmuComponent(lag_fmu, "lag")
+    with pytest.raises(Exception, match="component 'lag' has no variable 'nope'"):
+        lag.resolve(["nope"])
