@@ -108,3 +108,12 @@ def test_recorder_exposes_units_per_column():
     system = System([Source("s"), Integrator("i")], [Connection("s.y", "i.u")])
     Execution(system, Jacobi(), 0.5, 0.0, 1.0, observers=[recorder]).run()
     assert recorder.units == {"time": "s", "s.y": "m/s", "i.y": "m"}
+
+
+def test_progress_bar_counts_every_step_and_hides_when_asked(capsys):
+    from cosim.engine import ProgressBar
+
+    for disable, shown in ((False, True), (True, False)):
+        Execution(System([Source("s")], []), Jacobi(), 0.25, 0.0, 1.0,
+                  observers=[ProgressBar(disable=disable)]).run()
+        assert ("4/4" in capsys.readouterr().err) is shown

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cosim.engine import (
-    Causality, Execution, FmuComponent, Jacobi, Recorder, System, Table,
+    Causality, ComponentError, Execution, FmuComponent, Jacobi, Recorder, System, Table,
 )
 
 try:
@@ -79,3 +79,18 @@ def test_unknown_variable_is_rejected_by_name(lag_fmu):
     lag = FmuComponent(lag_fmu, "lag")
     with pytest.raises(Exception, match="component 'lag' has no variable 'nope'"):
         lag.resolve(["nope"])
+
+
+def test_an_fmu_error_names_component_time_function_and_log(lag_fmu):
+    """Stepping from a communication point the FMU has already left is an FMI error."""
+    lag = FmuComponent(lag_fmu, "lag")
+    lag.setup(0.0, 1.0)
+    lag.exit_initialization()
+    lag.do_step(0.0, 0.1)
+    with pytest.raises(ComponentError) as raised:
+        lag.do_step(0.0, 0.1)
+    lag.terminate()
+    error = raised.value
+    assert (error.component, error.time) == ("lag", 0.0)
+    assert error.function in ("fmi2DoStep", "fmi3DoStep")
+    assert error.log and "[Error]" in error.log[-1]
