@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cosim import __version__
+from cosim.errors import UserError
 from cosim.toolchain import codegen, frontend, model_description, symbolic
 
 RUNTIME = Path(__file__).parent / "runtime"
@@ -33,7 +34,7 @@ PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 CACHE_FILE = ".build-hashes.json"
 
 
-class ToolchainError(Exception):
+class ToolchainError(UserError):
     """A build that cannot proceed for a reason outside the Modelica source (no compiler, ...)."""
 
 

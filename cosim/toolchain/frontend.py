@@ -16,11 +16,13 @@ from typing import Literal, Union
 
 import rumoca
 
+from cosim.errors import UserError
+
 VariableKind = Literal["state", "algebraic", "input", "parameter"]
 Causality = Literal["input", "output", "parameter", "local"]
 
 
-class ModelicaError(Exception):
+class ModelicaError(UserError):
     """A Modelica source the compiler rejects, with its location."""
 
     def __init__(self, path: Path, line: int | None, column: int | None, message: str):
@@ -225,7 +227,9 @@ def check_syntax(path: Path, text: str) -> None:
         if diagnostic.level == "error":
             detail = re.findall(r"╰── (.*)", diagnostic.message)
             message = detail[0] if detail else _first_line(diagnostic.message)
-            raise ModelicaError(path, diagnostic.line, diagnostic.column, message)
+            position = re.search(r"\[[^\]:]*:(\d+):(\d+)\]", diagnostic.message)
+            line, column = (int(position[1]), int(position[2])) if position else (diagnostic.line, diagnostic.column)
+            raise ModelicaError(path, line, column, message)
 
 
 def load(path: Path, model: str | None = None) -> FlatModel:

@@ -35,9 +35,9 @@ def _has_start(entry: LayoutEntry) -> bool:
     return _initial(entry) in ("exact", "approx") or entry.role == "input"
 
 
-def _unit_definitions(layout: list[LayoutEntry]) -> ET.Element:
+def _unit_definitions(names: set[str]) -> ET.Element:
     element = ET.Element("UnitDefinitions")
-    for name in sorted({e.unit for e in layout if e.unit}):
+    for name in sorted(names):
         unit = units.parse(name)
         unit_element = ET.SubElement(element, "Unit", name=name)
         base = {k: str(v) for k, v in zip(units.BASE_UNITS, unit.exponents) if v}
@@ -96,12 +96,15 @@ def model_description(model_name: str, description: str, token: str, layout: lis
         files = ET.SubElement(cosimulation, "SourceFiles")
         for name in source_files:
             ET.SubElement(files, "File", name=name)
-    root.append(_unit_definitions(layout))
+    root.append(_unit_definitions({e.unit for e in layout if e.unit} | ({"s"} if fmi3 else set())))
     categories = ET.SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES:
         ET.SubElement(categories, "Category", name=name, description=text)
     ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="1.0", stepSize="0.001")
     variables = ET.SubElement(root, "ModelVariables")
+    if fmi3:  # the runtime reads the time at the value reference after the last variable
+        ET.SubElement(variables, "Float64", name="time", valueReference=str(len(layout)), causality="independent",
+                      variability="continuous", description="Simulation time", unit="s")
     for entry in layout:
         variable, typed = _attributes(entry, fmi3)
         if fmi3:

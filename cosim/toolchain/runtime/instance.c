@@ -353,7 +353,11 @@ Status instance_terminate(Instance *inst) {
 Status instance_get(Instance *inst, const unsigned *vr, size_t n, double *value) {
     size_t k;
     for (k = 0; k < n; k++) {
-        if (vr[k] >= (unsigned)instance_n_values()) {
+        if (vr[k] == (unsigned)instance_n_values()) { /* the independent variable, time */
+            value[k] = inst->state.time;
+            continue;
+        }
+        if (vr[k] > (unsigned)instance_n_values()) {
             instance_log(inst, STATUS_ERROR, "logStatusError", "get: unknown value reference %u", vr[k]);
             return STATUS_ERROR;
         }

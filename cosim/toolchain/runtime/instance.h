@@ -54,7 +54,8 @@ Status instance_enter_initialization(Instance *inst);
 Status instance_exit_initialization(Instance *inst);   /* solves the consistent initial values */
 Status instance_terminate(Instance *inst);
 
-/* Values by value reference (see model.h for the layout; solver settings follow the model's). */
+/* Values by value reference (see model.h for the layout; solver settings follow the model's;
+ * the value reference instance_n_values() reads the time, FMI 3's independent variable). */
 int instance_n_values(void);                           /* MODEL.n_values + N_SOLVER_SETTINGS */
 Status instance_get(Instance *inst, const unsigned *vr, size_t n, double *value);
 Status instance_set(Instance *inst, const unsigned *vr, size_t n, const double *value);

@@ -1,0 +1,7 @@
+"""The one base class of the mistakes a user can make or meet: the CLI prints them in one line."""
+
+
+class UserError(Exception):
+    """An error caused by the user's input or environment, not by a bug in cosim."""
+
+    exit_code = 1
