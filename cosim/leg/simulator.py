@@ -13,6 +13,8 @@ joint angles and rates unchanged.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from .dynamics import forward_dynamics
@@ -29,6 +31,15 @@ from .kinematics import (
 from .muscles import moment_arms
 from .params import LegParameters
 from .trajectory import GaitParameters, foothold, stance_target, step_index, swing_target
+
+
+def rk4_step(f: Callable[[np.ndarray], np.ndarray], y: np.ndarray, h: float) -> np.ndarray:
+    """One classical Runge-Kutta step of dy/dt = f(y) over h (s)."""
+    k1 = f(y)
+    k2 = f(y + h / 2 * k1)
+    k3 = f(y + h / 2 * k2)
+    k4 = f(y + h * k3)
+    return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 class Simulator:
@@ -112,14 +123,9 @@ class Simulator:
         new leg states."""
         forces = np.asarray(forces, dtype=float).reshape(self.n_legs, 9)
         F = np.asarray(external_force, dtype=float)
-        dt = h / self.substeps
         y = self.y
         for _ in range(self.substeps):
-            k1 = self._derivative(y, forces, F)
-            k2 = self._derivative(y + dt / 2 * k1, forces, F)
-            k3 = self._derivative(y + dt / 2 * k2, forces, F)
-            k4 = self._derivative(y + dt * k3, forces, F)
-            y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            y = rk4_step(lambda x: self._derivative(x, forces, F), y, h / self.substeps)
         self.y = y
         self.time += h
         if self.n_legs == 2 and step_index(self.gait, self.time) != self.step_index:
