@@ -1,8 +1,5 @@
-"""FMUs built by the project's Modelica->FMU toolchain, run in the engine and by fmpy.
-
-Skipped until ``build_fmu(model_file, out_dir, fmi_version=2|3) -> Path`` can be imported
-from ``cosim.toolchain`` (or ``cosim.toolchain.builder``); then an engine run must equal ``fmpy.simulate_fmu`` at the same step to 1e-12.
-"""
+"""FMUs built by the project's Modelica->FMU toolchain, run in the engine and by fmpy: an
+engine run must equal ``fmpy.simulate_fmu`` at the same step to 1e-12."""
 
 import numpy as np
 import pytest
@@ -11,17 +8,9 @@ from cosim.engine import (
     Causality, ComponentError, Execution, FmuComponent, Jacobi, Recorder, System, Table,
 )
 
-try:
-    from cosim.toolchain import build_fmu
-except ImportError:
-    try:
-        from cosim.toolchain.builder import build_fmu
-    except ImportError:
-        build_fmu = None
-pytestmark = [
-    pytest.mark.slow,
-    pytest.mark.skipif(build_fmu is None, reason="cosim.toolchain.build_fmu is not available yet"),
-]
+from cosim.toolchain.builder import build_fmu
+
+pytestmark = pytest.mark.slow
 
 LAG = """model Lag
   parameter Real T(unit = "s") = 0.5;
@@ -59,8 +48,7 @@ def test_engine_run_equals_fmpy_simulate(lag_fmu):
 
 def test_state_restore_repeats_a_step_exactly(lag_fmu):
     lag = FmuComponent(lag_fmu, "lag", start_values={"u": 1.0})
-    if not lag.can_save_state:
-        pytest.skip("the FMU cannot get and set its state")
+    assert lag.can_save_state
     y, out = lag.resolve(["y"]), np.zeros(1)
     lag.setup(0.0, 1.0)
     lag.exit_initialization()
