@@ -76,7 +76,7 @@ def _qp(A: np.ndarray, tau: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.nd
         elif not l <= ti <= u:
             lo, hi = np.inf, -np.inf
     if lo <= hi:
-        return t_mn + n * np.clip(0.0, lo, hi)
+        return np.clip(t_mn + n * np.clip(0.0, lo, hi), lb, ub)  # clip: rounding only
     return lsq_linear(A, tau, bounds=(lb, ub), method="bvls").x
 
 
