@@ -23,6 +23,35 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _tolerances(items: list[str]) -> dict:
+    from cosim.compare import Tolerance
+
+    tolerances = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        try:
+            tolerances[name] = Tolerance(rtol=float(value))
+        except ValueError:
+            raise UserError(f"--signal-rtol expects SIGNAL=RTOL, got {item!r}") from None
+    return tolerances
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from cosim.compare import Tolerance, compare, format_report, read_results
+
+    reports = compare(read_results(args.results), read_results(args.reference),
+                      Tolerance(rtol=args.rtol, atol=args.atol), _tolerances(args.signal_rtol))
+    print(format_report(reports))
+    return 0 if all(r.passed for r in reports) else 1
+
+
+def _info(args: argparse.Namespace) -> int:
+    from cosim.engine import describe_fmu
+
+    print(describe_fmu(args.fmu))
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -36,6 +65,19 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default: 2)")
     build.add_argument("--force", action="store_true", help="rebuild even when nothing changed")
     build.set_defaults(handler=_build)
+
+    comparison = commands.add_parser("compare", help="compare a result CSV with a reference CSV inside tolerance bands")
+    comparison.add_argument("results", type=Path)
+    comparison.add_argument("reference", type=Path)
+    comparison.add_argument("--rtol", type=float, default=1e-4, help="band relative to each reference signal's range (default 1e-4)")
+    comparison.add_argument("--atol", type=float, default=1e-9, help="absolute band in each signal's unit (default 1e-9)")
+    comparison.add_argument("--signal-rtol", action="append", default=[], metavar="SIGNAL=RTOL",
+                            help="relative band of one signal (repeatable)")
+    comparison.set_defaults(handler=_compare)
+
+    info = commands.add_parser("info", help="describe an FMU: variables, causality, units, start values")
+    info.add_argument("fmu", type=Path)
+    info.set_defaults(handler=_info)
     return parser
 
 

@@ -37,7 +37,7 @@ from .errors import (
 )
 from .events import Event, Ramp, SetValue
 from .execution import Execution, RunSummary
-from .fmu import FmuComponent
+from .fmu import FmuComponent, describe_fmu
 from .observers import CsvWriter, Observer, ProgressBar, Recorder, RunInfo, Sink, Table
 from .system import Connection, System
 from .variables import Causality, Variable, VariableType
@@ -57,6 +57,7 @@ __all__ = [
     "Event",
     "Execution",
     "FmuComponent",
+    "describe_fmu",
     "GaussSeidel",
     "Iteration",
     "Jacobi",

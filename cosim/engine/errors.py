@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 
-class CosimError(Exception):
+from cosim.errors import UserError
+
+
+class CosimError(UserError):
     """Base class of every error raised by the engine."""
 
 

@@ -138,7 +138,7 @@ def build_all(modelica_dir: Path, out_dir: Path, fmi_version: int = 2, force: bo
     out_dir = Path(out_dir)
     cache_path = out_dir / CACHE_FILE
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
-    results = []
+    results, stale = [], []
     for model_file in models_in(modelica_dir):
         if only and model_file.stem not in only:
             continue
@@ -146,7 +146,11 @@ def build_all(modelica_dir: Path, out_dir: Path, fmi_version: int = 2, force: bo
         digest = source_hash(model_file, fmi_version)
         if not force and fmu.exists() and cache.get(fmu.name) == digest:
             results.append(BuildResult(model_file.stem, fmu, rebuilt=False))
-            continue
+        else:
+            stale.append((model_file, fmu, digest))
+    for model_file, _, _ in stale:  # every source is checked before any FMU is replaced
+        frontend.load(model_file)
+    for model_file, fmu, digest in stale:
         build_fmu(model_file, out_dir, fmi_version)
         cache[fmu.name] = digest
         cache_path.write_text(json.dumps(cache, indent=1, sort_keys=True))

@@ -1,0 +1,97 @@
+"""`cosim compare`: a result CSV against a reference CSV, signal by signal, inside tolerance bands.
+
+A signal passes when at every reference time |result - reference| <= atol + rtol * range,
+where range is the span (max - min) of the reference signal, so a band is meaningful for
+signals near zero and for large ones alike (the idea of FMPy's validate_result and the
+Modelica Association's csv-compare, in its simplest form). Results on another time grid are
+interpolated linearly onto the reference times.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cosim.errors import UserError
+
+
+class CompareError(UserError):
+    """A CSV that cannot be compared (missing file, no time column, disjoint time ranges)."""
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    rtol: float = 1e-4  # relative to the reference signal's range
+    atol: float = 1e-9  # in the signal's unit
+
+
+@dataclass(frozen=True)
+class SignalReport:
+    name: str
+    passed: bool
+    max_deviation: float      # largest |result - reference|, signal unit
+    time_of_max: float        # s
+    first_violation: float | None  # s, first reference time outside the band
+    band: float               # allowed deviation, signal unit
+    missing: bool = False
+
+
+def read_results(path: Path) -> pd.DataFrame:
+    """A results CSV: a 'time' column and one column per signal; '#' lines are comments."""
+    path = Path(path)
+    if not path.exists():
+        raise CompareError(f"{path}: no such file")
+    frame = pd.read_csv(path, comment="#")
+    if "time" not in frame.columns:
+        raise CompareError(f"{path}: no 'time' column (columns: {', '.join(frame.columns[:5])}...)")
+    return frame
+
+
+def compare(result: pd.DataFrame, reference: pd.DataFrame, default: Tolerance = Tolerance(),
+            tolerances: dict[str, Tolerance] | None = None) -> list[SignalReport]:
+    """One report per reference signal, in the reference's column order."""
+    tolerances = tolerances or {}
+    t_ref, t_res = reference["time"].to_numpy(float), result["time"].to_numpy(float)
+    if t_res[0] > t_ref[0] + 1e-12 or t_res[-1] < t_ref[-1] - 1e-12:
+        raise CompareError(f"the result covers t = {t_res[0]:g}..{t_res[-1]:g} s but the reference "
+                           f"t = {t_ref[0]:g}..{t_ref[-1]:g} s (did the run end early?)")
+    same_grid = len(t_ref) == len(t_res) and np.array_equal(t_ref, t_res)
+    reports = []
+    for name in reference.columns:
+        if name == "time":
+            continue
+        expected = reference[name].to_numpy(float)
+        tolerance = tolerances.get(name, default)
+        span = float(np.nanmax(expected) - np.nanmin(expected)) if len(expected) else 0.0
+        band = tolerance.atol + tolerance.rtol * span
+        if name not in result.columns:
+            reports.append(SignalReport(name, False, math.inf, math.nan, None, band, missing=True))
+            continue
+        actual = result[name].to_numpy(float)
+        if not same_grid:
+            actual = np.interp(t_ref, t_res, actual)
+        deviation = np.abs(actual - expected)
+        deviation[np.isnan(actual) != np.isnan(expected)] = math.inf
+        deviation[np.isnan(actual) & np.isnan(expected)] = 0.0
+        outside = np.nonzero(deviation > band)[0]
+        worst = int(np.argmax(deviation))
+        reports.append(SignalReport(name, len(outside) == 0, float(deviation[worst]), float(t_ref[worst]),
+                                    float(t_ref[outside[0]]) if len(outside) else None, band))
+    return reports
+
+
+def format_report(reports: list[SignalReport]) -> str:
+    failed = [r for r in reports if not r.passed]
+    lines = []
+    for r in failed:
+        if r.missing:
+            lines.append(f"FAIL {r.name}: missing from the result")
+        else:
+            lines.append(f"FAIL {r.name}: leaves the band ±{r.band:.3g} at t = {r.first_violation:.6g} s; "
+                         f"max deviation {r.max_deviation:.3g} at t = {r.time_of_max:.6g} s")
+    lines.append(f"{len(reports) - len(failed)} of {len(reports)} signals within tolerance")
+    return "\n".join(lines)

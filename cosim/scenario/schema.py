@@ -1,0 +1,197 @@
+"""The scenario file, as frozen pydantic models: one document describes the leg, its
+muscles and drives, the pushes and the run. Defaults are the paper's values.
+
+Units are SI except the motor gains, which are written in the paper's units (V/mm and
+V.s/mm, Kp = 50 read as 50 V per mm of cable position error) and converted to SI
+(x 1000: V/m, V.s/m) when they are passed to the MotorDrive FMU.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from cosim.leg import MUSCLES
+
+MuscleName = Literal[MUSCLES]  # type: ignore[valid-type]
+
+STANCE_MUSCLES = ("e2", "f2", "e4", "f4", "e5")
+"""Stance default: the knee and ankle pairs and the biarticular extensor e5 (eq. 3)."""
+
+PAPER_GAINS = {1: (50.0, 1.0), 2: (50.0, 1.0), 3: (50.0, 1.0), 4: (5.0, 0.1), 5: (60.0, 1.0)}
+"""Per muscle number: (Kp V/mm, Kd V.s/mm). The paper gives 2, 4 and 5 (figs. 8-10);
+pairs 1 and 3 are not in the paper and get muscle 2's gains."""
+
+GAIN_SI = 1000.0
+"""V/mm -> V/m and V.s/mm -> V.s/m."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Gains(_Model):
+    """PD gains of one muscle's motor position controller, in the paper's units."""
+
+    Kp: float = Field(ge=0, description="Proportional gain, V/mm of cable position error")
+    Kd: float = Field(ge=0, description="Derivative gain, V.s/mm (V per mm/s of cable velocity error)")
+
+
+def muscle_number(muscle: str) -> int:
+    """1..5 from a muscle name ('e2' -> 2)."""
+    return int(muscle[1])
+
+
+def default_gains(muscle: str) -> Gains:
+    kp, kd = PAPER_GAINS[muscle_number(muscle)]
+    return Gains(Kp=kp, Kd=kd)
+
+
+class LegSettings(_Model):
+    """Leg geometry and masses (paper Table 3); see cosim.leg.LegParameters."""
+
+    m1: float = Field(2.0, gt=0, description="Thigh mass, kg")
+    m2: float = Field(2.0, gt=0, description="Shank mass, kg")
+    l1: float = Field(0.2, gt=0, description="Thigh length, m")
+    l2: float = Field(0.2, gt=0, description="Shank length, m")
+    r: float = Field(0.03, gt=0, description="Pulley radius of every joint (muscle moment arm), m")
+    body_mass: float = Field(0.0, ge=0, description="Point mass carried at the hip, kg")
+    gravity: float = Field(9.81, ge=0, description="Gravitational acceleration, m/s^2")
+
+
+class GaitSettings(_Model):
+    """The planned gait (section 2.1); see cosim.leg.GaitParameters. `n_steps` and
+    `step_period` default per leg mode: stance = one step of 1 s, walking = 4 steps of 0.5 s."""
+
+    step_length: float = Field(0.1, gt=0, description="Distance between footholds = hip travel per step, m")
+    step_period: float | None = Field(None, gt=0, description="Duration of one step, s (stance: 1.0, walking: 0.5)")
+    clearance: float = Field(0.03, ge=0, description="Peak swing-foot height, m")
+    hip_height: float = Field(0.394, gt=0, description="Planned hip height, m")
+    n_steps: int | None = Field(None, ge=1, description="Number of planned steps (stance: must be 1; walking: 4)")
+
+
+class ControlSettings(_Model):
+    """Joint-space computed-torque gains of the leg controller."""
+
+    kp: float = Field(400.0, ge=0, description="Position gain, 1/s^2")
+    kd: float = Field(40.0, ge=0, description="Velocity gain, 1/s")
+    force_limit: float = Field(2000.0, gt=0, description="Largest muscle force the distribution may ask, N")
+    rest_length: float = Field(0.1, gt=0, description="Muscle rest length; a longer spring stretch is reported, m")
+
+
+class ExternalForce(_Model):
+    """A force on the body (hip), world frame (x forward, z up), applied by engine events."""
+
+    force: tuple[float, float] = Field((100.0, 0.0), description="Force vector (F_x, F_z), N")
+    at: Literal["hip"] = Field("hip", description="Point of application (only the hip)")
+    start: float = Field(0.3, ge=0, description="Time the force starts, s")
+    end: float | None = Field(None, description="Time the force stops, s (None: until the end)")
+    ramp: float = Field(0.0, ge=0, description="Rise (and fall) time of a linear ramp, s (0: a step)")
+    compensated: bool = Field(True, description="The controller knows the force and compensates it through -J^T F, eq. (12)")
+
+
+class IterationSettings(_Model):
+    """Iterative (strong) coupling within each step."""
+
+    tolerance: float = Field(1e-6, gt=0, description="Convergence tolerance on the coupled inputs (their units)")
+    max_iterations: int = Field(10, ge=1, description="Iterations per step at most")
+
+
+class SimulationSettings(_Model):
+    """The co-simulation run."""
+
+    step: float = Field(1e-3, gt=0, description="Communication step, s")
+    start_time: float = Field(0.0, description="Start time, s")
+    stop_time: float = Field(1.0, gt=0, description="Stop time, s")
+    algorithm: Literal["jacobi", "gauss_seidel"] = Field("jacobi", description="Coupling algorithm")
+    extrapolation: Literal[0, 1, 2] = Field(0, description="Order of input extrapolation (Jacobi)")
+    iterations: IterationSettings | None = Field(None, description="Iterative coupling (None: non-iterative)")
+    record_every: int = Field(1, ge=1, description="Record every n-th step")
+
+
+class FmuPaths(_Model):
+    """Explicit FMU files; None = build from the project's Modelica sources on demand."""
+
+    drive: str | None = Field(None, description="MotorDrive .fmu file (relative to the scenario file)")
+    muscle: str | None = Field(None, description="Muscle .fmu file (relative to the scenario file)")
+
+
+class Scenario(_Model):
+    """One co-simulation scenario of the biarticular leg."""
+
+    name: str = Field(description="Scenario name; default output out/<name>.csv")
+    description: str = Field("", description="Free text")
+    leg: Literal["stance", "walking"] = Field("stance", description="One stance leg (the paper) or two legs walking")
+    muscles: tuple[MuscleName, ...] | None = Field(
+        None, description="Muscles simulated (FMUs) per leg; None: e2,f2,e4,f4,e5 for stance, all nine for walking")
+    distribution: Literal["minimum_norm", "infinity_norm", "qp"] = Field(
+        "qp", description="Torque distribution over the muscles (qp: minimum norm with pull-only bounds)")
+    co_contraction: tuple[float, float, float, float] = Field(
+        (0.0, 0.0, 0.0, 0.0), description="Pretension of pairs 1..4, N")
+    gains: dict[MuscleName, Gains] = Field(
+        default_factory=dict, description="Motor PD gains per muscle in V/mm, V.s/mm (default: paper's, by muscle number)")
+    motor: dict[str, float] = Field(
+        default_factory=dict, description="MotorDrive FMU parameter overrides, name -> value in the FMU's unit")
+    muscle: dict[str, float] = Field(
+        default_factory=dict, description="Muscle FMU parameter overrides, name -> value in the FMU's unit")
+    leg_parameters: LegSettings = Field(default_factory=LegSettings, description="Leg geometry and masses")
+    gait: GaitSettings = Field(default_factory=GaitSettings, description="Planned gait")
+    control: ControlSettings = Field(default_factory=ControlSettings, description="Leg controller")
+    external_forces: tuple[ExternalForce, ...] = Field((), description="Pushes on the hip")
+    simulation: SimulationSettings = Field(default_factory=SimulationSettings, description="The run")
+    outputs: tuple[str, ...] | None = Field(None, description="Recorded 'component.variable's (None: figures 5-10)")
+    fmus: FmuPaths = Field(default_factory=FmuPaths, description="Explicit FMU files")
+
+    # -- derived ---------------------------------------------------------------------------
+
+    @property
+    def legs(self) -> int:
+        return 1 if self.leg == "stance" else 2
+
+    @property
+    def used_muscles(self) -> tuple[str, ...]:
+        chosen = self.muscles if self.muscles is not None else (
+            STANCE_MUSCLES if self.leg == "stance" else MUSCLES)
+        return tuple(m for m in MUSCLES if m in chosen)
+
+    def gains_of(self, muscle: str) -> Gains:
+        return self.gains.get(muscle) or default_gains(muscle)
+
+    @property
+    def n_steps(self) -> int:
+        return self.gait.n_steps or (1 if self.leg == "stance" else 4)
+
+    @property
+    def step_period(self) -> float:
+        return self.gait.step_period or (1.0 if self.leg == "stance" else 0.5)
+
+
+def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
+    """Mistakes pydantic's per-field checks cannot see: (YAML key path, message)."""
+    errors: list[tuple[tuple, str]] = []
+    sim = s.simulation
+    if not sim.stop_time > sim.start_time:
+        errors.append((("simulation", "stop_time"), f"{sim.stop_time} s must be after start_time {sim.start_time} s"))
+    else:
+        steps = (sim.stop_time - sim.start_time) / sim.step
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+            errors.append((("simulation", "step"), f"{sim.step} s does not divide stop_time - start_time = "
+                           f"{sim.stop_time - sim.start_time} s into whole steps"))
+    if s.leg == "stance" and s.n_steps != 1:
+        errors.append((("gait", "n_steps"), f"{s.n_steps}: a stance scenario has exactly 1 step"))
+    for i, push in enumerate(s.external_forces):
+        for key in ("start", "end"):
+            t = getattr(push, key)
+            if t is not None and not sim.start_time <= t <= sim.stop_time:
+                errors.append((("external_forces", i, key),
+                               f"{t} s is outside the run [{sim.start_time}, {sim.stop_time}] s"))
+        if push.end is not None and not push.end > push.start + push.ramp:
+            errors.append((("external_forces", i, "end"),
+                           f"{push.end} s must be after start + ramp = {push.start + push.ramp} s"))
+    for muscle in s.gains:
+        if muscle not in s.used_muscles:
+            errors.append((("gains", muscle), f"muscle '{muscle}' is not simulated (muscles: {', '.join(s.used_muscles)})"))
+    if max(s.co_contraction) >= s.control.force_limit:
+        errors.append((("co_contraction",), f"pretension must stay below control.force_limit {s.control.force_limit} N"))
+    return errors
