@@ -6,6 +6,7 @@ so that Newton's method in the FMU only sees the states' derivatives and the alg
 implicit (zr). Three functions are built (see runtime/model.h):
 
 - ``init(v, x, u, p, t)``: residuals and initial equations for v = [xdot; zr; x_free],
+- ``algebraic(v, x, u, p, t)``: the residuals for v = [xdot; zr] at fixed states,
 - ``stage(W, x0, u, p, t0, h)``: Radau IIA stage equations over one step and their Jacobian,
 - ``outputs(xdot, x, zr, u, p, t)``: every algebraic variable.
 """
@@ -63,6 +64,7 @@ class ModelNumerics:
     residual_origins: tuple[str, ...]
     feedthrough: dict[int, tuple[int, ...]]  # algebraic position -> input positions it depends on
     init: ca.Function
+    algebraic: ca.Function
     stage: ca.Function
     outputs: ca.Function
 
@@ -198,6 +200,10 @@ def discretize(model: FlatModel) -> ModelNumerics:
     init = ca.Function("model_init", [v, symbols.x, symbols.u, symbols.p, symbols.t],
                        [init_residual, ca.densify(ca.jacobian(init_residual, v))])
 
+    # algebraic: consistent xdot and zr at given states (outputs after an input changes)
+    algebraic = ca.Function("model_algebraic", [unknowns, symbols.x, symbols.u, symbols.p, symbols.t],
+                            [residual, ca.densify(jacobian)])
+
     # stage: Radau IIA collocation equations
     s, nzr = len(RADAU_C), len(implicit)
     W = ca.SX.sym("W", s * (nx + nzr))
@@ -228,5 +234,5 @@ def discretize(model: FlatModel) -> ModelNumerics:
         model=model, states=tuple(symbols.states), algebraics=tuple(symbols.algebraics),
         inputs=tuple(symbols.inputs), parameters=tuple(symbols.parameters), implicit=tuple(implicit),
         free_states=free, residual_origins=tuple(eq.origin for eq, _ in residual_pairs),
-        feedthrough=feedthrough, init=init, stage=stage, outputs=outputs,
+        feedthrough=feedthrough, init=init, algebraic=algebraic, stage=stage, outputs=outputs,
     )

@@ -229,6 +229,7 @@ static void load_start_values(Instance *inst) {
     inst->state.time = 0.0;
     inst->state.h_next = 0.0;
     inst->state.phase = PHASE_INSTANTIATED;
+    inst->state.stale = 1;
 }
 
 Instance *instance_new(const char *name, LogFn log, void *log_env, int logging_on) {
@@ -247,6 +248,7 @@ Instance *instance_new(const char *name, LogFn log, void *log_env, int logging_o
     work_size(&MODEL.init, &sz_arg, &sz_res, &sz_iw, &sz_w);
     work_size(&MODEL.stage, &sz_arg, &sz_res, &sz_iw, &sz_w);
     work_size(&MODEL.outputs, &sz_arg, &sz_res, &sz_iw, &sz_w);
+    work_size(&MODEL.algebraic, &sz_arg, &sz_res, &sz_iw, &sz_w);
     inst->state.values = calloc((size_t)instance_n_values(), sizeof(double));
     inst->W = calloc((size_t)scratch, sizeof(double));
     inst->W_trial = calloc((size_t)scratch, sizeof(double));
@@ -298,27 +300,21 @@ Status instance_enter_initialization(Instance *inst) {
     return STATUS_OK;
 }
 
-/* Newton on [F; initial equations] = 0 for v = [xdot; zr; x_free]. */
-Status instance_exit_initialization(Instance *inst) {
-    double *values = inst->state.values, *v = inst->W, *r = inst->G;
-    const int n = n_init_unknowns();
+/* Newton's method on r(v) = 0 for the init or algebraic function, args = (v, x, u, p, t).
+ * Returns the number of iterations, or -1 (with the largest residual's row in *failed_row). */
+static int newton(Instance *inst, const GeneratedFunction *f, double *v, int n, int *failed_row) {
+    double *values = inst->state.values, *r = inst->G;
     const double t = inst->state.time;
     const double *args[5];
     double *results[2];
     int it, i;
-    if (first_non_finite(values, MODEL.n_values) >= 0) {
-        int k = first_non_finite(values, MODEL.n_values);
-        return fail(inst, "initialization: %s is not finite at t = %g s", value_name(k), t);
-    }
-    for (i = 0; i < MODEL.n_x; i++) v[i] = values[off_xdot() + i];
-    for (i = 0; i < MODEL.n_zr; i++) v[MODEL.n_x + i] = values[off_z() + MODEL.zr_index[i]];
-    for (i = 0; i < MODEL.n_free; i++) v[MODEL.n_x + MODEL.n_zr + i] = values[MODEL.free_index[i]];
     args[0] = v; args[1] = values; args[2] = values + off_u(); args[3] = values + off_p(); args[4] = &t;
     results[0] = r; results[1] = inst->JG;
-    for (it = 0; it < NEWTON_INIT_MAX_ITERATIONS && n > 0; it++) {
+    for (it = 1; it <= NEWTON_INIT_MAX_ITERATIONS && n > 0; it++) {
         double max_delta = 0.0;
-        if (call(inst, &MODEL.init, args, 5, results, 2) != 0) break;
-        if (!isfinite(r[largest_entry(r, n)]) || lu_factor(inst->JG, n, inst->pivots) != 0) break;
+        if (call(inst, f, args, 5, results, 2) != 0) break;
+        *failed_row = largest_entry(r, n);
+        if (!isfinite(r[*failed_row]) || lu_factor(inst->JG, n, inst->pivots) != 0) break;
         for (i = 0; i < n; i++) inst->W_trial[i] = -r[i];
         lu_solve(inst->JG, n, inst->pivots, inst->W_trial);
         for (i = 0; i < n; i++) {
@@ -326,23 +322,58 @@ Status instance_exit_initialization(Instance *inst) {
             v[i] += inst->W_trial[i];
             if (fabs(inst->W_trial[i]) / scale > max_delta) max_delta = fabs(inst->W_trial[i]) / scale;
         }
-        if (max_delta <= 1.0) break;
+        if (max_delta <= 1.0) return it;
     }
-    if (n > 0 && it == NEWTON_INIT_MAX_ITERATIONS) {
-        call(inst, &MODEL.init, args, 5, results, 2);
-        i = largest_entry(r, n);
-        return fail(inst, "initialization: Newton iteration did not converge, largest residual in the equation at %s (t = %g s)",
-                    i < MODEL.n_x + MODEL.n_zr ? equation_origin(i) : "an initial equation", t);
-    }
+    return n > 0 ? -1 : 0;
+}
+
+/* v = [xdot; zr; x_free] from and back to the values array (n_free = 0 for the algebraic solve). */
+static void gather(const Instance *inst, double *v, int n_free) {
+    const double *values = inst->state.values;
+    int i;
+    for (i = 0; i < MODEL.n_x; i++) v[i] = values[off_xdot() + i];
+    for (i = 0; i < MODEL.n_zr; i++) v[MODEL.n_x + i] = values[off_z() + MODEL.zr_index[i]];
+    for (i = 0; i < n_free; i++) v[MODEL.n_x + MODEL.n_zr + i] = values[MODEL.free_index[i]];
+}
+
+static void scatter(Instance *inst, const double *v, int n_free) {
+    double *values = inst->state.values;
+    int i;
     for (i = 0; i < MODEL.n_x; i++) values[off_xdot() + i] = v[i];
     for (i = 0; i < MODEL.n_zr; i++) values[off_z() + MODEL.zr_index[i]] = v[MODEL.n_x + i];
-    for (i = 0; i < MODEL.n_free; i++) values[MODEL.free_index[i]] = v[MODEL.n_x + MODEL.n_zr + i];
-    if (update_outputs(inst, t) != 0 || first_non_finite(values, MODEL.n_values) >= 0) {
-        int k = first_non_finite(values, MODEL.n_values);
-        return fail(inst, "initialization: %s is not finite at t = %g s", k >= 0 ? value_name(k) : "an output", t);
+    for (i = 0; i < n_free; i++) values[MODEL.free_index[i]] = v[MODEL.n_x + MODEL.n_zr + i];
+}
+
+/* Consistent xdot, zr (and free states when initialising), then every output. */
+static Status solve_consistent(Instance *inst, int initializing, const char *caller) {
+    const int n_free = initializing ? MODEL.n_free : 0;
+    const int n = MODEL.n_x + MODEL.n_zr + n_free;
+    const double t = inst->state.time;
+    int row = 0, k = first_non_finite(inst->state.values, MODEL.n_values);
+    if (k >= 0) return fail(inst, "%s is not finite at t = %g s", value_name(k), t);
+    gather(inst, inst->W, n_free);
+    if (newton(inst, initializing ? &MODEL.init : &MODEL.algebraic, inst->W, n, &row) < 0) {
+        instance_log(inst, STATUS_ERROR, "logStatusError",
+                     "%s: Newton iteration did not converge at t = %g s; the largest residual is in %s", caller, t,
+                     row < MODEL.n_x + MODEL.n_zr ? equation_origin(row) : "an initial equation");
+        inst->state.phase = PHASE_FAILED;
+        return STATUS_ERROR;
     }
-    inst->state.phase = PHASE_STEPPING;
+    scatter(inst, inst->W, n_free);
+    if (update_outputs(inst, t) != 0 || (k = first_non_finite(inst->state.values, MODEL.n_values)) >= 0) {
+        instance_log(inst, STATUS_ERROR, "logStatusError", "%s: %s is not finite at t = %g s", caller,
+                     k >= 0 ? value_name(k) : "an output", t);
+        inst->state.phase = PHASE_FAILED;
+        return STATUS_ERROR;
+    }
+    inst->state.stale = 0;
     return STATUS_OK;
+}
+
+Status instance_exit_initialization(Instance *inst) {
+    Status status = solve_consistent(inst, 1, "initialization");
+    if (status == STATUS_OK) inst->state.phase = PHASE_STEPPING;
+    return status;
 }
 
 Status instance_terminate(Instance *inst) {
@@ -352,6 +383,10 @@ Status instance_terminate(Instance *inst) {
 
 Status instance_get(Instance *inst, const unsigned *vr, size_t n, double *value) {
     size_t k;
+    if (inst->state.stale && (inst->state.phase == PHASE_INITIALIZATION || inst->state.phase == PHASE_STEPPING)) {
+        Status status = solve_consistent(inst, inst->state.phase == PHASE_INITIALIZATION, "get");
+        if (status != STATUS_OK) return status;
+    }
     for (k = 0; k < n; k++) {
         if (vr[k] == (unsigned)instance_n_values()) { /* the independent variable, time */
             value[k] = inst->state.time;
@@ -384,6 +419,7 @@ Status instance_set(Instance *inst, const unsigned *vr, size_t n, const double *
             return STATUS_ERROR;
         }
         inst->state.values[index] = value[k];
+        inst->state.stale = 1;
     }
     return STATUS_OK;
 }
@@ -461,6 +497,7 @@ Status instance_do_step(Instance *inst, double t, double h_comm) {
     }
     inst->state.h_next = h;
     inst->state.time = t_end;
+    inst->state.stale = 0;
     if (update_outputs(inst, t_end) != 0 || (k = first_non_finite(values, MODEL.n_values)) >= 0) {
         k = first_non_finite(values, MODEL.n_values);
         return fail(inst, "doStep: %s is not finite at t = %.9g s", k >= 0 ? value_name(k) : "an output", t_end);
@@ -481,6 +518,7 @@ InstanceState *instance_get_state(Instance *inst, InstanceState *reuse) {
     s->time = inst->state.time;
     s->h_next = inst->state.h_next;
     s->phase = inst->state.phase;
+    s->stale = inst->state.stale;
     memcpy(s->values, inst->state.values, sizeof(double) * (size_t)instance_n_values());
     return s;
 }
@@ -489,6 +527,7 @@ Status instance_set_state(Instance *inst, const InstanceState *s) {
     inst->state.time = s->time;
     inst->state.h_next = s->h_next;
     inst->state.phase = s->phase;
+    inst->state.stale = s->stale;
     memcpy(inst->state.values, s->values, sizeof(double) * (size_t)instance_n_values());
     return STATUS_OK;
 }
@@ -499,19 +538,19 @@ void instance_free_state(InstanceState *s) {
     free(s);
 }
 
-size_t instance_serialized_size(void) { return sizeof(double) * (size_t)(instance_n_values() + 3); }
+size_t instance_serialized_size(void) { return sizeof(double) * (size_t)(instance_n_values() + 4); }
 
 Status instance_serialize(const InstanceState *s, char *buffer, size_t size) {
-    double header[3];
+    double header[4];
     if (size < instance_serialized_size()) return STATUS_ERROR;
-    header[0] = s->time; header[1] = s->h_next; header[2] = (double)s->phase;
+    header[0] = s->time; header[1] = s->h_next; header[2] = (double)s->phase; header[3] = (double)s->stale;
     memcpy(buffer, header, sizeof header);
     memcpy(buffer + sizeof header, s->values, sizeof(double) * (size_t)instance_n_values());
     return STATUS_OK;
 }
 
 InstanceState *instance_deserialize(const char *buffer, size_t size) {
-    double header[3];
+    double header[4];
     InstanceState *s;
     if (size != instance_serialized_size()) return NULL;
     s = calloc(1, sizeof(InstanceState));
@@ -519,7 +558,7 @@ InstanceState *instance_deserialize(const char *buffer, size_t size) {
     s->values = calloc((size_t)instance_n_values(), sizeof(double));
     if (!s->values) { free(s); return NULL; }
     memcpy(header, buffer, sizeof header);
-    s->time = header[0]; s->h_next = header[1]; s->phase = (Phase)(int)header[2];
+    s->time = header[0]; s->h_next = header[1]; s->phase = (Phase)(int)header[2]; s->stale = (int)header[3];
     memcpy(s->values, buffer + sizeof header, sizeof(double) * (size_t)instance_n_values());
     return s;
 }

@@ -28,6 +28,7 @@ typedef struct {
     double time;            /* current simulation time, s */
     double h_next;          /* substep size the error control proposes next, s (0: none yet) */
     Phase phase;
+    int stale;              /* inputs or parameters changed since the outputs were computed */
     double *values;         /* [MODEL.n_values + N_SOLVER_SETTINGS], by value reference */
 } InstanceState;
 

@@ -38,6 +38,8 @@ typedef struct {
     const char *const *equation_origin; /* [n_x + n_zr] "File.mo:line" of each residual */
     /* init(v, x, u, p, t) -> (r, dr/dv); v = [xdot; zr; x_free], r = [F; initial equations] */
     GeneratedFunction init;
+    /* algebraic(v, x, u, p, t) -> (F, dF/dv); v = [xdot; zr]: consistent values at fixed states */
+    GeneratedFunction algebraic;
     /* stage(W, x0, u, p, t0, h) -> (G, dG/dW), dense */
     GeneratedFunction stage;
     /* outputs(xdot, x, zr, u, p, t) -> z: every algebraic, explicit ones evaluated */

@@ -1,0 +1,55 @@
+"""`cosim compare` against hand-made CSVs whose deviations are known exactly."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim.cli import main
+from cosim.compare import CompareError, Tolerance, compare, read_results
+
+
+def write(path, time, **signals):
+    pd.DataFrame({"time": time, **signals}).to_csv(path, index=False)
+    return path
+
+
+@pytest.fixture
+def reference(tmp_path):
+    t = np.linspace(0.0, 1.0, 101)
+    return write(tmp_path / "ref.csv", t, **{"a.x": np.sin(2 * np.pi * t), "a.y": 100 + 0 * t})
+
+
+def test_identical_results_pass(tmp_path, reference, capsys):
+    assert main(["compare", str(reference), str(reference)]) == 0
+    assert "2 of 2 signals within tolerance" in capsys.readouterr().out
+
+
+def test_deviation_is_located_and_sized(tmp_path, reference, capsys):
+    frame = read_results(reference)
+    frame.loc[frame["time"] >= 0.5, "a.x"] += 0.01  # 0.5 % of the range 2
+    frame.to_csv(tmp_path / "res.csv", index=False)
+    assert main(["compare", str(tmp_path / "res.csv"), str(reference), "--rtol", "1e-3"]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL a.x: leaves the band ±0.002 at t = 0.5 s; max deviation 0.01" in out
+    assert "1 of 2 signals within tolerance" in out
+    assert main(["compare", str(tmp_path / "res.csv"), str(reference), "--rtol", "1e-3", "--signal-rtol", "a.x=0.01"]) == 0
+
+
+def test_band_is_relative_to_the_range_and_other_grids_are_interpolated(tmp_path, reference):
+    t = np.linspace(0.0, 1.0, 1001)
+    result = read_results(write(tmp_path / "fine.csv", t, **{"a.x": np.sin(2 * np.pi * t), "a.y": 100 + 0 * t}))
+    reports = {r.name: r for r in compare(result, read_results(reference), Tolerance(rtol=1e-3, atol=0.0))}
+    # linear interpolation error of sin on a 1e-3 grid is below (2 pi)^2 h^2 / 8 = 4.9e-5 < 2e-3
+    assert reports["a.x"].passed and reports["a.x"].max_deviation < 5e-5
+    assert reports["a.y"].passed and reports["a.y"].band == 0.0  # constant signal: zero range
+
+
+def test_missing_signal_and_short_result_are_reported(tmp_path, reference, capsys):
+    write(tmp_path / "partial.csv", [0.0, 1.0], **{"a.x": [0.0, 0.0]})
+    assert main(["compare", str(tmp_path / "partial.csv"), str(reference)]) == 1
+    assert "FAIL a.y: missing from the result" in capsys.readouterr().out
+    write(tmp_path / "short.csv", [0.0, 0.5], **{"a.x": [0.0, 0.0], "a.y": [100.0, 100.0]})
+    with pytest.raises(CompareError, match="did the run end early"):
+        compare(read_results(tmp_path / "short.csv"), read_results(reference))
+    assert main(["compare", str(tmp_path / "nope.csv"), str(reference)]) == 1
+    assert "nope.csv: no such file" in capsys.readouterr().err
