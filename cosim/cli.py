@@ -52,6 +52,40 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    from cosim.engine import CosimError
+    from cosim.scenario.run import run_file, sidecar_path
+
+    try:
+        meta = run_file(args.scenario, args.output, progress=False if args.quiet else None)
+    except CosimError as error:
+        # A failing component: one line (its log follows on stderr), the partial CSV stays.
+        raise UserError(" ".join(str(error).split("\n  log: ")[0].split())
+                        + f" (partial results kept in {getattr(error, 'cosim_csv', args.output)})") from error
+    print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
+          f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
+    print(f"{sidecar_path(Path(meta['csv']))}")
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from cosim.scenario.loader import load_built
+
+    scenario, built, _ = load_built(args.scenario)
+    print(f"{args.scenario}: ok ({scenario.leg}, {len(built.system.components)} components, "
+          f"{len(built.system.links)} connections, {len(built.events)} events, "
+          f"{len(built.outputs)} outputs)")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from cosim.scenario.plots import plot_results
+
+    for path in plot_results(args.results, args.output):
+        print(path)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -65,6 +99,23 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default: 2)")
     build.add_argument("--force", action="store_true", help="rebuild even when nothing changed")
     build.set_defaults(handler=_build)
+
+    run = commands.add_parser("run", help="run a scenario: CSV of the outputs + <csv>.json sidecar")
+    run.add_argument("scenario", type=Path, help="scenario YAML file")
+    run.add_argument("-o", "--output", type=Path, default=None,
+                     help="results CSV (default: out/<scenario name>.csv)")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(handler=_run)
+
+    validate = commands.add_parser("validate", help="check a scenario (and its FMU names) without running it")
+    validate.add_argument("scenario", type=Path, help="scenario YAML file")
+    validate.set_defaults(handler=_validate)
+
+    plot = commands.add_parser("plot", help="PNG figures (paper figs. 5-10, hip path, stick figure) of a results CSV")
+    plot.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
+    plot.add_argument("-o", "--output", type=Path, default=None,
+                      help="folder for the PNGs (default: <results stem>_plots next to the CSV)")
+    plot.set_defaults(handler=_plot)
 
     comparison = commands.add_parser("compare", help="compare a result CSV with a reference CSV inside tolerance bands")
     comparison.add_argument("results", type=Path)

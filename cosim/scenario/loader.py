@@ -1,0 +1,198 @@
+"""YAML scenario file -> typed `Scenario`, every mistake reported in one line:
+
+    scenarios/x.yaml:7: simulation.algorithm: 'jakobi' is not one of jacobi, gauss_seidel
+
+The YAML is composed into nodes first so that each key path keeps its line number.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any, Union, get_args, get_origin
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from cosim.errors import UserError
+
+from .schema import Scenario, semantic_errors
+
+
+class ScenarioError(UserError):
+    """A mistake in a scenario file (exit code 2)."""
+
+    exit_code = 2
+
+
+Path_ = tuple  # a YAML key path: str keys and int list indices
+
+
+def _format_path(path: Path_) -> str:
+    text = ""
+    for part in path:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text or "(top level)"
+
+
+class _Document:
+    """Data of a YAML file plus the line of every key path (value line and key line)."""
+
+    def __init__(self, file: Path, text: str) -> None:
+        self.file = file
+        self.value_lines: dict[Path_, int] = {}
+        self.key_lines: dict[Path_, int] = {}
+        loader = yaml.SafeLoader(text)
+        try:
+            node = loader.get_single_node()
+            if node is None:
+                raise ScenarioError(f"{file}:1: the file is empty (expected a mapping with at least 'name')")
+            self.data = loader.construct_document(node)
+        except yaml.MarkedYAMLError as error:
+            mark = error.problem_mark or error.context_mark
+            line = mark.line + 1 if mark else 1
+            problem = " ".join(str(error.problem or error).split())
+            raise ScenarioError(f"{file}:{line}: YAML syntax error: {problem}") from None
+        except yaml.YAMLError as error:
+            raise ScenarioError(f"{file}: YAML error: {' '.join(str(error).split())}") from None
+        finally:
+            loader.dispose()
+        self._walk(node, ())
+
+    def _walk(self, node: yaml.Node, path: Path_) -> None:
+        self.value_lines[path] = node.start_mark.line + 1
+        if isinstance(node, yaml.MappingNode):
+            for key, value in node.value:
+                k = key.value
+                self.key_lines[path + (k,)] = key.start_mark.line + 1
+                self._walk(value, path + (k,))
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                self._walk(item, path + (i,))
+
+    def line(self, path: Path_, key: bool = False) -> int:
+        """Line of `path`, or of its nearest ancestor present in the file."""
+        path = tuple(path)
+        while True:
+            table = self.key_lines if key else self.value_lines
+            if path in table:
+                return table[path]
+            if path in self.key_lines:
+                return self.key_lines[path]
+            if not path:
+                return 1
+            path = path[:-1]
+
+    def error(self, path: Path_, message: str, key: bool = False) -> ScenarioError:
+        return ScenarioError(f"{self.file}:{self.line(path, key)}: {_format_path(path)}: {message}")
+
+
+def _model_at(path: Path_) -> type[BaseModel] | None:
+    """The pydantic model that owns the keys at `path` (for listing allowed keys)."""
+    model: Any = Scenario
+    for part in path:
+        if isinstance(part, int) or not (isinstance(model, type) and issubclass(model, BaseModel)):
+            model = _unwrap(model, part)
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return None
+        model = field.annotation
+        model = _strip(model)
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def _strip(annotation: Any) -> Any:
+    """Optional[X] -> X."""
+    if get_origin(annotation) in (Union, getattr(__import__("types"), "UnionType", Union)):
+        args = [a for a in get_args(annotation) if a is not type(None)]
+        if len(args) == 1:
+            return args[0]
+    return annotation
+
+
+def _unwrap(annotation: Any, part: Any) -> Any:
+    """Element type of tuple[X, ...] / list[X] / dict[K, X]."""
+    annotation = _strip(annotation)
+    args = get_args(annotation)
+    if not args:
+        return None
+    return _strip(args[-1] if get_origin(annotation) is dict else args[0])
+
+
+def _message(error: dict, doc: _Document) -> tuple[Path_, str, bool]:
+    loc = tuple(p for p in error["loc"])
+    kind = error["type"]
+    given = error.get("input")
+    if kind == "extra_forbidden":
+        model = _model_at(loc[:-1])
+        allowed = f" (allowed: {', '.join(model.model_fields)})" if model else ""
+        return loc, f"unknown key '{loc[-1]}'{allowed}", True
+    if kind == "literal_error":
+        # For a list of choices pydantic's loc ends with the index; keep it.
+        choices = re.findall(r"'([^']*)'|(\d+)", error["ctx"]["expected"])
+        names = ", ".join(a or b for a, b in choices)
+        return loc, f"{given!r} is not one of {names}", False
+    if kind == "missing":
+        return loc, "is required", True
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        bound = next(iter(error["ctx"].values()))
+        op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
+        return loc, f"{given!r} must be {op} {bound}", False
+    text = error["msg"]
+    if given is not None and not isinstance(given, (dict, list)):
+        text = f"{given!r}: {text[0].lower()}{text[1:]}"
+    return loc, text, False
+
+
+def parse(text: str, file: Path | str = "<scenario>") -> tuple[Scenario, _Document]:
+    """Validate YAML text; raise ScenarioError (one line) on the first mistake."""
+    doc = _Document(Path(file), text)
+    if not isinstance(doc.data, dict):
+        raise doc.error((), f"expected a mapping of keys, got {type(doc.data).__name__}")
+    try:
+        scenario = Scenario.model_validate(doc.data)
+    except ValidationError as errors:
+        first = min(errors.errors(), key=lambda e: doc.line(tuple(e["loc"])))
+        path, message, key = _message(first, doc)
+        raise doc.error(path, message, key) from None
+    for path, message in semantic_errors(scenario):
+        raise doc.error(path, message)
+    return scenario, doc
+
+
+def load(file: str | Path, check_models: bool = True) -> Scenario:
+    """Read and validate a scenario file. With `check_models`, also build (or locate) the
+    FMUs and check the parameter overrides and the requested outputs against them."""
+    file = Path(file)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{file}: no such scenario file") from None
+    except OSError as error:
+        raise ScenarioError(f"{file}: cannot read: {error.strerror}") from None
+    scenario, doc = parse(text, file)
+    if check_models:
+        check(scenario, doc)
+    return scenario
+
+
+def check(scenario: Scenario, doc: _Document):
+    """Build the system once to check names against the models; returns the `Built`."""
+    from .system import ModelError, build
+
+    try:
+        return build(scenario, doc.file.parent)
+    except ModelError as error:
+        raise doc.error(error.path, error.message) from None
+
+
+def load_built(file: str | Path):
+    """(Scenario, Built system) of a scenario file, every mistake as ScenarioError."""
+    file = Path(file)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{file}: no such scenario file") from None
+    scenario, doc = parse(text, file)
+    return scenario, check(scenario, doc), text

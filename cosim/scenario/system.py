@@ -1,0 +1,453 @@
+"""Scenario -> engine System: the leg (Python) and one MotorDrive + one Muscle FMU per muscle.
+
+Component names: ``leg``; ``drive_<m>`` and ``muscle_<m>`` (stance) or
+``drive_<side>_<m>`` / ``muscle_<side>_<m>`` (walking, side = left | right; leg 0 = left
+stands first). Leg variables: stance names as listed in ``LegComponent``; walking prefixes
+every per-leg name with ``<side>_`` (``left_q_knee``, ``right_x_ref_e5``).
+
+Connections, per muscle m:
+  leg.x_ref_m, leg.v_ref_m -> drive_m.x_ref, drive_m.v_ref   (controller -> motor reference)
+  drive_m.x, drive_m.v     -> muscle_m.x_motor, v_motor        (cable take-up)
+  leg.x_joint_m, v_joint_m -> muscle_m.x_joint, v_joint        (M^T q, M^T qdot)
+  muscle_m.f               -> leg.f_m                          (force on the joint side)
+  muscle_m.f_motor         -> drive_m.f_load                   (cable tension on the drum)
+The external force inputs leg.F_ext_x / F_ext_z are driven by engine events only.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import cosim
+from cosim.engine import (
+    Connection,
+    FmuComponent,
+    GaussSeidel,
+    Iteration,
+    Jacobi,
+    PythonComponent,
+    Ramp,
+    SetValue,
+    System,
+    Variable,
+)
+from cosim.engine.variables import Causality
+from cosim.errors import UserError
+from cosim.leg import (
+    MUSCLES,
+    ControlParameters,
+    Controller,
+    DistributionParameters,
+    GaitParameters,
+    LegParameters,
+    MuscleParameters,
+    Phase,
+    Simulator,
+    moment_arms,
+    tip_position,
+)
+from cosim.leg.kinematics import knee_position
+from cosim.leg.trajectory import hip as planned_hip
+
+from .schema import GAIN_SI, Scenario
+
+REPO = Path(cosim.__file__).resolve().parents[1]
+SIDES = ("left", "right")
+FMU_DIR_VARIABLE = "COSIM_FMUS"
+JOINT_NAMES = ("hip", "knee", "ankle")
+
+
+class ModelError(UserError):
+    """A scenario entry that does not fit the models; `path` is its YAML key path."""
+
+    exit_code = 2
+
+    def __init__(self, path: tuple, message: str) -> None:
+        super().__init__(message)
+        self.path = path
+        self.message = message
+
+
+# -- names -----------------------------------------------------------------------------------
+
+
+def leg_prefix(scenario: Scenario, leg: int) -> str:
+    return "" if scenario.legs == 1 else f"{SIDES[leg]}_"
+
+
+def muscle_tag(scenario: Scenario, leg: int, muscle: str) -> str:
+    """'e2' (stance) or 'left_e2' (walking): the suffix of drive_/muscle_ component names."""
+    return f"{leg_prefix(scenario, leg)}{muscle}"
+
+
+def _real(name, causality, unit, start=None):
+    return Variable(name, causality, unit=unit, start=start)
+
+
+def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
+    """Every variable of the leg component, in recording order."""
+    I, O = Causality.INPUT, Causality.OUTPUT
+    out = [_real("F_ext_x", I, "N"), _real("F_ext_z", I, "N"),
+           _real("F_known_x", O, "N"), _real("F_known_z", O, "N")]
+    for name in ("hip_x", "hip_z", "hip_x_planned", "hip_z_planned"):
+        out.append(_real(name, O, "m"))
+    out += [_real("hip_vx", O, "m/s"), _real("hip_vz", O, "m/s"), _real("stance_leg", O, "1")]
+    for leg in range(scenario.legs):
+        p = leg_prefix(scenario, leg)
+        out.append(_real(f"{p}phase", O, "1"))
+        for j in JOINT_NAMES:
+            out += [_real(f"{p}q_{j}", O, "rad"), _real(f"{p}q_{j}_planned", O, "rad"),
+                    _real(f"{p}qd_{j}", O, "rad/s"), _real(f"{p}tau_{j}", O, "N.m"),
+                    _real(f"{p}tau_{j}_muscles", O, "N.m")]
+        out += [_real(f"{p}T{i}", O, "N.m") for i in range(1, 6)]
+        out += [_real(f"{p}{pt}_{c}", O, "m") for pt in ("knee", "ankle") for c in ("x", "z")]
+        out += [_real(f"{p}torque_error", O, "N.m")]
+        for m in MUSCLES:
+            out.append(_real(f"{p}f_ref_{m}", O, "N"))
+        for m in scenario.used_muscles:
+            out += [_real(f"{p}f_{m}", I, "N"), _real(f"{p}x_ref_{m}", O, "m"), _real(f"{p}v_ref_{m}", O, "m/s"),
+                    _real(f"{p}x_joint_{m}", O, "m"), _real(f"{p}v_joint_{m}", O, "m/s")]
+    return tuple(out)
+
+
+# -- the leg component ----------------------------------------------------------------------
+
+
+def leg_models(s: Scenario) -> tuple[LegParameters, GaitParameters, ControlParameters]:
+    lp = s.leg_parameters
+    params = LegParameters(m1=lp.m1, m2=lp.m2, l1=lp.l1, l2=lp.l2, r=lp.r,
+                           body_mass=lp.body_mass, gravity=lp.gravity)
+    g = s.gait
+    gait = GaitParameters(step_length=g.step_length, step_period=s.step_period, clearance=g.clearance,
+                          hip_height=g.hip_height, n_steps=s.n_steps)
+    K = s.muscle.get("K", 3000.0)
+    K3 = s.muscle.get("K3", 0.0)
+    K_tendon = s.muscle.get("K_tendon", 1e5)
+    control = ControlParameters(
+        kp=s.control.kp, kd=s.control.kd,
+        distribution=DistributionParameters(method=s.distribution, pretension=tuple(s.co_contraction),
+                                            force_limit=s.control.force_limit),
+        muscle=MuscleParameters(K=K, K3=K3, K_tendon=K_tendon, rest_length=s.control.rest_length),
+        rate_step=s.simulation.step,
+    )
+    return params, gait, control
+
+
+def push_breakpoints(s: Scenario) -> list[float]:
+    times = set()
+    for p in s.external_forces:
+        times.update([p.start, p.start + p.ramp])
+        if p.end is not None:
+            times.update([p.end, p.end + p.ramp])
+    return sorted(times)
+
+
+def push_force(s: Scenario, t: float, compensated_only: bool = False, left: bool = False) -> np.ndarray:
+    """Total external force (N) at t (s); `left`: the limit from the left at a jump."""
+    total = np.zeros(2)
+    for p in s.external_forces:
+        if compensated_only and not p.compensated:
+            continue
+
+        def rise(t0):
+            if p.ramp > 0:
+                return float(np.clip((t - t0) / p.ramp, 0.0, 1.0))
+            return float(t > t0 if left else t >= t0)
+
+        level = rise(p.start) - (rise(p.end) if p.end is not None else 0.0)
+        total += level * np.asarray(p.force)
+    return total
+
+
+def push_events(s: Scenario) -> list:
+    """Engine events that drive leg.F_ext_x/z along the scenario's summed, piecewise-linear
+    external force: a SetValue where it is constant, a Ramp where it changes linearly."""
+    sim = s.simulation
+    events = []
+    points = [t for t in push_breakpoints(s) if sim.start_time <= t < sim.stop_time]
+    for i, t in enumerate(points):
+        now = push_force(s, t)
+        nxt = points[i + 1] if i + 1 < len(points) else None
+        later = push_force(s, nxt, left=True) if nxt is not None else now
+        for k, axis in enumerate("xz"):
+            variable = f"leg.F_ext_{axis}"
+            if nxt is None or later[k] == now[k]:
+                events.append(SetValue(t, variable, float(now[k])))
+            else:
+                events.append(Ramp(t, nxt, variable, float(later[k]), float(now[k])))
+    return events
+
+
+class LegComponent(PythonComponent):
+    """The leg(s): `leg.Simulator` moved by the muscle forces (RK4 over each communication
+    step, inputs held) and `leg.Controller` computing, at the end of each step, the muscle
+    force references and the motor cable references for the next one. The controller
+    compensates the scenario's `compensated` pushes as a known force (eq. 12); the force
+    that actually acts is the F_ext_x/z input, set by engine events."""
+
+    def __init__(self, scenario: Scenario, name: str = "leg") -> None:
+        self.scenario = scenario
+        self.VARIABLES = leg_variables(scenario)
+        super().__init__(name)
+        self.params, self.gait, self.control = leg_models(scenario)
+        self._M = moment_arms(self.params.r)
+        legs = scenario.legs
+        used = [MUSCLES.index(m) for m in scenario.used_muscles]
+        self._used = np.array(used, dtype=np.intp)
+        ix = self.index
+
+        def per_leg(fmt, names):
+            return np.array([[ix(fmt.format(p=leg_prefix(scenario, j), n=n)) for n in names]
+                             for j in range(legs)], dtype=np.intp)
+
+        used_names = scenario.used_muscles
+        self._f = per_leg("{p}f_{n}", used_names)
+        self._x_ref = per_leg("{p}x_ref_{n}", used_names)
+        self._v_ref = per_leg("{p}v_ref_{n}", used_names)
+        self._x_joint = per_leg("{p}x_joint_{n}", used_names)
+        self._v_joint = per_leg("{p}v_joint_{n}", used_names)
+        self._f_ref = per_leg("{p}f_ref_{n}", MUSCLES)
+        self._q = per_leg("{p}q_{n}", JOINT_NAMES)
+        self._q_des = per_leg("{p}q_{n}_planned", JOINT_NAMES)
+        self._qd = per_leg("{p}qd_{n}", JOINT_NAMES)
+        self._tau = per_leg("{p}tau_{n}", JOINT_NAMES)
+        self._tau_m = per_leg("{p}tau_{n}_muscles", JOINT_NAMES)
+        self._T = per_leg("{p}T{n}", range(1, 6))
+        self._pts = per_leg("{p}{n}", ("knee_x", "knee_z", "ankle_x", "ankle_z"))
+        self._err = np.array([ix(f"{leg_prefix(scenario, j)}torque_error") for j in range(legs)], dtype=np.intp)
+        self._phase = np.array([ix(f"{leg_prefix(scenario, j)}phase") for j in range(legs)], dtype=np.intp)
+        self._F = np.array([ix("F_ext_x"), ix("F_ext_z")], dtype=np.intp)
+        self._F_known = np.array([ix("F_known_x"), ix("F_known_z")], dtype=np.intp)
+        self._hip = np.array([ix(n) for n in ("hip_x", "hip_z", "hip_vx", "hip_vz")], dtype=np.intp)
+        self._hip_plan = np.array([ix("hip_x_planned"), ix("hip_z_planned")], dtype=np.intp)
+        self._stance = ix("stance_leg")
+        self._initial = self.values.copy()
+        self._reset(scenario.simulation.start_time)
+
+    def _known_force(self, t: float) -> np.ndarray:
+        return push_force(self.scenario, t, compensated_only=True)
+
+    def _reset(self, t0: float) -> None:
+        np.copyto(self.values, self._initial)
+        self.simulator = Simulator(self.params, self.gait, legs=self.scenario.legs)
+        self.simulator.time = t0
+        self.controller = Controller(self.params, self.gait, self.control, legs=self.scenario.legs,
+                                     known_force=self._known_force)
+        self._publish(t0)
+        self._start = self.values.copy()
+
+    def initial_cable_positions(self) -> np.ndarray:
+        """Motor cable references x0 (m) at the start time, shape (legs, used muscles)."""
+        return self._start[self._x_ref]
+
+    def setup(self, start_time: float, stop_time: float) -> None:
+        self._reset(start_time)
+        super().setup(start_time, stop_time)
+
+    def _publish(self, t: float) -> None:
+        """Controller at time t from the current state; write every output."""
+        v, sim = self.values, self.simulator
+        legs = sim.legs
+        commands = self.controller(t, legs)
+        x_joint, v_joint = sim.muscle_displacement()
+        hip_p, hip_v = sim.hip
+        v[self._hip] = np.r_[hip_p, hip_v]
+        v[self._hip_plan] = planned_hip(self.gait, t).p
+        v[self._stance] = sim.stance
+        v[self._F_known] = self._known_force(t)
+        forces = v[self._f]
+        for j, (state, cmd) in enumerate(zip(legs, commands)):
+            v[self._x_ref[j]] = cmd.motor_position[self._used]
+            v[self._v_ref[j]] = cmd.motor_velocity[self._used]
+            v[self._x_joint[j]] = x_joint[j][self._used]
+            v[self._v_joint[j]] = v_joint[j][self._used]
+            v[self._f_ref[j]] = cmd.forces
+            v[self._q[j]] = state.q
+            v[self._qd[j]] = state.qd
+            v[self._q_des[j]] = cmd.q_des
+            v[self._tau[j]] = cmd.tau
+            v[self._T[j]] = cmd.muscle_torques
+            v[self._err[j]] = cmd.report.torque_error
+            v[self._phase[j]] = 1.0 if cmd.phase is Phase.STANCE else 0.0
+            f = np.zeros(9)
+            f[self._used] = forces[j]
+            v[self._tau_m[j]] = self._M @ f
+            v[self._pts[j]] = self._points(j, state.q, hip_p)
+
+    def _points(self, leg: int, q: np.ndarray, hip_p: np.ndarray) -> np.ndarray:
+        sim = self.simulator
+        if leg == sim.stance:
+            ch = sim.chains[Phase.STANCE]
+            q2 = q[list(ch.joints)]
+            knee, ankle = sim.foot + knee_position(ch, q2), sim.foot
+        else:
+            ch = sim.chains[Phase.SWING]
+            q2 = q[list(ch.joints)]
+            knee, ankle = hip_p + knee_position(ch, q2), hip_p + tip_position(ch, q2)
+        return np.r_[knee, ankle]
+
+    def step(self, time: float, step_size: float) -> None:
+        v = self.values
+        forces = np.zeros((self.scenario.legs, 9))
+        forces[:, self._used] = v[self._f]
+        self.simulator.step(forces, step_size, v[self._F])
+        self._publish(time + step_size)
+
+    # The simulator keeps state outside self.values: save and restore it too.
+    def get_state(self, reuse=None):
+        s = self.simulator
+        return (self.values.copy(), s.y.copy(), s.time, s.step_index, s.stance, s.foot.copy())
+
+    def set_state(self, state) -> None:
+        values, y, t, k, stance, foot = state
+        s = self.simulator
+        np.copyto(self.values, values)
+        s.y, s.time, s.step_index, s.stance, s.foot = y.copy(), t, k, stance, foot.copy()
+        self._outputs_stale = True
+
+
+# -- FMUs and the system ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Models:
+    drive: Path
+    muscle: Path
+
+
+def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
+    """The MotorDrive and Muscle FMU files: explicit ones from the scenario (relative to
+    `base`, the scenario's folder), else the prebuilt ones in the folder named by the
+    environment variable COSIM_FMUS, else built on demand (when out of date) into <repo>/fmus."""
+    base = base or Path.cwd()
+    explicit = {}
+    for key in ("drive", "muscle"):
+        given = getattr(s.fmus, key)
+        if given is not None:
+            path = (base / given) if not Path(given).is_absolute() else Path(given)
+            if not path.exists():
+                raise ModelError(("fmus", key), f"FMU file '{path}' does not exist")
+            explicit[key] = path
+    missing = [model for key, model in (("drive", "MotorDrive"), ("muscle", "Muscle")) if key not in explicit]
+    built = {}
+    prebuilt = os.environ.get(FMU_DIR_VARIABLE)
+    if missing and prebuilt:
+        for model in missing:
+            path = Path(prebuilt) / f"{model}.fmu"
+            if not path.exists():
+                raise ModelError(("fmus",), f"{FMU_DIR_VARIABLE}={prebuilt} has no {model}.fmu")
+            built[model] = path
+    elif missing:
+        from cosim.toolchain.builder import build_all
+
+        for result in build_all(REPO / "modelica", REPO / "fmus", fmi_version=2, only=missing):
+            built[result.model] = result.fmu
+    return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"])
+
+
+def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> None:
+    params = {n: v for n, v in component.variables.items() if v.causality is Causality.PARAMETER}
+    for name in overrides:
+        if name not in params:
+            listing = ", ".join(f"{n} [{v.unit}]" if v.unit else n for n, v in params.items())
+            raise ModelError((key, name), f"'{name}' is not a parameter of {component.path.stem} ({listing})")
+
+
+@dataclass
+class Built:
+    system: System
+    leg: LegComponent
+    events: list
+    outputs: tuple[str, ...]
+    models: Models
+
+
+def drive_start_values(s: Scenario, muscle: str, x0: float, drive_params: dict) -> dict[str, float]:
+    g = s.gains_of(muscle)
+    values = {"Kp": g.Kp * GAIN_SI, "Kd": g.Kd * GAIN_SI}
+    values.update(s.motor)
+    ratio = values.get("ratio", drive_params["ratio"].start)
+    r_drum = values.get("r_drum", drive_params["r_drum"].start)
+    values["motor.phi"] = x0 * ratio / r_drum
+    return values
+
+
+def build(s: Scenario, base: Path | None = None) -> Built:
+    """The engine System, events and recorded outputs of scenario `s`. Raises ModelError
+    (with the YAML key path) for a parameter or output the models do not have."""
+    models = fmu_paths(s, base)
+    leg = LegComponent(s)
+    x0 = leg.initial_cable_positions()
+    components: list = [leg]
+    connections: list[Connection] = []
+    probe = FmuComponent(models.drive, "probe_drive")
+    _check_parameters(probe, s.motor, "motor")
+    _check_parameters(FmuComponent(models.muscle, "probe_muscle"), s.muscle, "muscle")
+    for j in range(s.legs):
+        p = leg_prefix(s, j)
+        for k, m in enumerate(s.used_muscles):
+            tag = muscle_tag(s, j, m)
+            drive, muscle = f"drive_{tag}", f"muscle_{tag}"
+            components.append(FmuComponent(models.drive, drive,
+                                           drive_start_values(s, m, float(x0[j, k]), probe.variables)))
+            components.append(FmuComponent(models.muscle, muscle, dict(s.muscle)))
+            connections += [
+                Connection(f"leg.{p}x_ref_{m}", f"{drive}.x_ref"),
+                Connection(f"leg.{p}v_ref_{m}", f"{drive}.v_ref"),
+                Connection(f"{drive}.x", f"{muscle}.x_motor"),
+                Connection(f"{drive}.v", f"{muscle}.v_motor"),
+                Connection(f"leg.{p}x_joint_{m}", f"{muscle}.x_joint"),
+                Connection(f"leg.{p}v_joint_{m}", f"{muscle}.v_joint"),
+                Connection(f"{muscle}.f", f"leg.{p}f_{m}"),
+                Connection(f"{muscle}.f_motor", f"{drive}.f_load"),
+            ]
+    system = System(components, connections)
+    loose = [v for v in system.unconnected_inputs() if not v.startswith("leg.F_ext_")]
+    if loose:
+        raise ModelError((), f"inputs left unconnected: {', '.join(loose)}")
+    outputs = s.outputs if s.outputs is not None else default_outputs(s)
+    names = {c.name: c for c in components}
+    for i, ref in enumerate(outputs):
+        comp, dot, var = ref.partition(".")
+        if comp not in names:
+            raise ModelError(("outputs", i), f"'{ref}': no component '{comp}' (components: leg, "
+                             f"drive_<m>, muscle_<m> for m in {', '.join(muscle_tag(s, j, m) for j in range(s.legs) for m in s.used_muscles)})")
+        if var not in names[comp].variables:
+            known = [n for n, v in names[comp].variables.items() if v.causality is not Causality.LOCAL or comp == "leg"]
+            raise ModelError(("outputs", i), f"'{ref}': component '{comp}' has no variable '{var}' "
+                             f"(it has: {', '.join(known)})")
+    return Built(system, leg, push_events(s), tuple(outputs), models)
+
+
+def default_outputs(s: Scenario) -> tuple[str, ...]:
+    """Figures 5-10: joint angles (actual, planned), joint torques (asked, delivered by the
+    muscles), muscle torques T1..T5, force references and forces, cable references and
+    positions, voltages, currents, slack flags, stretch, hip (actual, planned), external force."""
+    out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.F_ext_x", "leg.F_ext_z",
+           "leg.stance_leg"]
+    for j in range(s.legs):
+        p = leg_prefix(s, j)
+        out.append(f"leg.{p}phase")
+        for jn in JOINT_NAMES:
+            out += [f"leg.{p}q_{jn}", f"leg.{p}q_{jn}_planned", f"leg.{p}tau_{jn}", f"leg.{p}tau_{jn}_muscles"]
+        out += [f"leg.{p}T{i}" for i in range(1, 6)]
+        out += [f"leg.{p}{pt}_{c}" for pt in ("knee", "ankle") for c in ("x", "z")]
+        out.append(f"leg.{p}torque_error")
+        for m in s.used_muscles:
+            tag = muscle_tag(s, j, m)
+            out += [f"leg.{p}f_ref_{m}", f"muscle_{tag}.f", f"leg.{p}x_ref_{m}", f"drive_{tag}.x",
+                    f"leg.{p}x_joint_{m}", f"drive_{tag}.V", f"drive_{tag}.V_demand", f"drive_{tag}.i",
+                    f"muscle_{tag}.stretch", f"muscle_{tag}.slack"]
+    return tuple(out)
+
+
+def algorithm(s: Scenario):
+    sim = s.simulation
+    it = Iteration(sim.iterations.tolerance, sim.iterations.max_iterations) if sim.iterations else None
+    if sim.algorithm == "jacobi":
+        return Jacobi(extrapolation_order=sim.extrapolation, iteration=it)
+    return GaussSeidel(extrapolation_order=sim.extrapolation, iteration=it)
