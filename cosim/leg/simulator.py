@@ -105,7 +105,9 @@ class Simulator:
         legs = self.legs
         return (np.array([self._M.T @ s.q for s in legs]), np.array([self._M.T @ s.qd for s in legs]))
 
-    def _derivative(self, y: np.ndarray, forces: np.ndarray, force: np.ndarray) -> np.ndarray:
+    def derivative(self, y: np.ndarray, forces: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """dy/dt of the leg state y (the layout of `self.y`) under muscle forces (N, shape
+        (legs, 9)) and an external hip force (N), for the current stance leg."""
         st = self.chains[Phase.STANCE]
         tau = self._M @ forces[self.stance]
         qdd = forward_dynamics(st, y[0:2], y[2:4], tau[list(st.joints)], force)
@@ -125,7 +127,7 @@ class Simulator:
         F = np.asarray(external_force, dtype=float)
         y = self.y
         for _ in range(self.substeps):
-            y = rk4_step(lambda x: self._derivative(x, forces, F), y, h / self.substeps)
+            y = rk4_step(lambda x: self.derivative(x, forces, F), y, h / self.substeps)
         self.y = y
         self.time += h
         if self.n_legs == 2 and step_index(self.gait, self.time) != self.step_index:

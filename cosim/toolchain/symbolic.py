@@ -67,6 +67,7 @@ class ModelNumerics:
     algebraic: ca.Function
     stage: ca.Function
     outputs: ca.Function
+    derivatives: ca.Function | None  # (x, u, p, t) -> (xdot, z); None if not affine (see discretize)
 
 
 class _Symbols:
@@ -222,6 +223,15 @@ def discretize(model: FlatModel) -> ModelNumerics:
         if symbols.algebraics else ca.SX(0, 1)
     outputs = ca.Function("model_outputs", args, [z_all])
 
+    # derivatives: explicit xdot and z at given states, for integrating several models as one
+    # ODE (cosim's monolithic reference); exact when the residuals are affine in [xdot; zr]
+    if ca.depends_on(ca.jacobian(residual, unknowns), unknowns):
+        derivatives = None
+    else:
+        solved = -ca.solve(ca.densify(jacobian), ca.substitute(residual, unknowns, ca.DM.zeros(unknowns.shape)))
+        derivatives = ca.Function("model_derivatives", [symbols.x, symbols.u, symbols.p, symbols.t],
+                                  [solved[:nx], ca.substitute(z_all, unknowns, solved)])
+
     # direct feedthrough (conservative through the implicit part)
     depends_implicitly = [j for j in range(len(symbols.inputs)) if ca.depends_on(residual, symbols.u[j])]
     feedthrough = {}
@@ -235,4 +245,5 @@ def discretize(model: FlatModel) -> ModelNumerics:
         inputs=tuple(symbols.inputs), parameters=tuple(symbols.parameters), implicit=tuple(implicit),
         free_states=free, residual_origins=tuple(eq.origin for eq, _ in residual_pairs),
         feedthrough=feedthrough, init=init, algebraic=algebraic, stage=stage, outputs=outputs,
+        derivatives=derivatives,
     )
