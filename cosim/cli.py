@@ -86,6 +86,18 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from cosim.sweep import execute, format_table, load
+
+    plan = load(args.sweep, args.output)
+    result = execute(plan, scheduler=args.scheduler or plan.scheduler, progress=False if args.quiet else None)
+    print(format_table(result.table))
+    counts = ", ".join(f"{n} {status}" for status, n in result.counts.items())
+    print(f"{len(result.table)} runs ({counts}; {result.ran} run now, {result.reused} reused)")
+    print(result.summary_csv)
+    return 0 if result.ok else 1
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -129,6 +141,15 @@ def _parser() -> argparse.ArgumentParser:
     info = commands.add_parser("info", help="describe an FMU: variables, causality, units, start values")
     info.add_argument("fmu", type=Path)
     info.set_defaults(handler=_info)
+
+    sweep = commands.add_parser("sweep", help="run a parameter sweep of a scenario on Dask: runs/<id>.csv + summary.csv")
+    sweep.add_argument("sweep", type=Path, help="sweep YAML file")
+    sweep.add_argument("-o", "--output", type=Path, default=None,
+                       help="output folder (default: the file's output:, else out/sweeps/<name>)")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="Dask scheduler, e.g. tcp://host:8786 (default: scheduler: key, else a local 2-worker cluster)")
+    sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(handler=_sweep)
     return parser
 
 

@@ -1,0 +1,385 @@
+"""The sweep file, as frozen pydantic models, and its expansion into validated runs.
+
+    name: push_sweep                      # optional; default: the file's stem
+    base: ../stance_push.yaml             # scenario, relative to this file
+    axes:                                 # YAML key paths into the scenario
+      muscle.K: [20000, 30000, 40000]                 # a list of values
+      external_forces.0.start: {start: 0.05, stop: 0.1, num: 3}   # linspace, stop included
+      control.kp: {start: 300, stop: 500, step: 100}  # start, start+step, ... <= stop
+    mode: grid                            # grid (every combination) | random
+    samples: 10                           # random only: number of runs
+    seed: 0                               # random only
+    output: ../../out/sweeps/push_sweep   # relative to this file (default out/sweeps/<name>/)
+    metrics: [peak_hip_deviation_m, energy_J]   # default: all
+    scheduler: tcp://127.0.0.1:8786       # default: a local 2-worker cluster
+
+Every mistake is one line naming the file, the key path and the line, through the
+scenario loader's error machinery. An axis key that the scenario schema (or, for `muscle.*`
+and `motor.*`, the FMU) does not have is such a mistake. A value the scenario rejects
+(say `muscle.K: -5`) only makes that run "invalid": the others still run.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
+
+from cosim.scenario import loader
+from cosim.scenario.loader import ScenarioError
+from cosim.scenario.schema import Scenario, semantic_errors
+
+from .metrics import METRICS
+
+MetricName = Literal[METRICS]  # type: ignore[valid-type]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Range(_Model):
+    """Numbers from `start` to `stop` (both included): `num` evenly spaced ones, or every
+    `step`. With neither, random mode draws uniformly from [start, stop]."""
+
+    start: float = Field(description="First value")
+    stop: float = Field(description="Last value (included)")
+    num: int | None = Field(None, ge=1, description="Number of evenly spaced values (numpy.linspace)")
+    step: float | None = Field(None, description="Spacing: start, start + step, ... up to stop")
+
+    def values(self) -> list[float] | None:
+        """The discrete values, or None for a continuous range."""
+        if self.num is not None:
+            points = np.linspace(self.start, self.stop, self.num)
+        elif self.step is not None:
+            count = int(np.floor((self.stop - self.start) / self.step + 1e-9)) + 1
+            points = self.start + self.step * np.arange(count)
+        else:
+            return None
+        return [float(f"{v:.12g}") for v in points]  # 0.30000000000000004 -> 0.3
+
+
+def _axis_kind(value: Any) -> str:
+    return "range" if isinstance(value, dict) else "list"
+
+
+Axis = Annotated[Union[Annotated[list[Any], Tag("list")], Annotated[Range, Tag("range")]],
+                 Discriminator(_axis_kind)]
+
+
+class Sweep(_Model):
+    """A parameter sweep over one base scenario."""
+
+    name: str | None = Field(None, description="Sweep name; default: the sweep file's stem")
+    description: str = Field("", description="Free text")
+    base: str = Field(description="Base scenario YAML file, relative to the sweep file")
+    axes: dict[str, Axis] = Field(min_length=1, description="Scenario key path -> list of values or range")
+    mode: Literal["grid", "random"] = Field("grid", description="grid: every combination; random: `samples` draws")
+    samples: int | None = Field(None, ge=1, description="Number of runs (random mode)")
+    seed: int = Field(0, description="Random seed (random mode)")
+    output: str | None = Field(None, description="Output folder, relative to the sweep file (default out/sweeps/<name>/)")
+    metrics: tuple[MetricName, ...] | None = Field(None, description="Summary metrics (default: all)")
+    scheduler: str | None = Field(None, description="Dask scheduler address (default: a local 2-worker cluster)")
+
+
+# -- one run ---------------------------------------------------------------------------------
+
+
+@dataclass
+class Run:
+    """One generated scenario. `status` is "pending" (valid, to run) or "invalid"."""
+
+    params: dict[str, Any]
+    scenario: Scenario | None
+    id: str
+    status: str = "pending"
+    error: str = ""
+
+
+@dataclass
+class Plan:
+    """A loaded sweep: every run, validated; where to write; which FMUs to use."""
+
+    file: Path
+    name: str
+    sweep: Sweep
+    base_file: Path
+    output: Path
+    runs: list[Run]
+    metrics: tuple[str, ...]
+    fmus: dict[str, str]
+    v_max_default: float
+    scheduler: str | None = None
+    axis_keys: tuple[str, ...] = field(default=())
+
+    @property
+    def runs_dir(self) -> Path:
+        return self.output / "runs"
+
+
+def run_id(scenario: Scenario) -> str:
+    """Identity of a run: hash of its resolved (validated, defaults filled in) scenario."""
+    text = json.dumps(scenario.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def run_yaml(scenario: Scenario, fmus: dict[str, str]) -> str:
+    """The resolved scenario as YAML, with the FMU files made explicit (workers never build)."""
+    data = scenario.model_dump(mode="json")
+    data["fmus"] = {key: data["fmus"][key] or fmus[key] for key in ("drive", "muscle")}
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+# -- axis key paths --------------------------------------------------------------------------
+
+
+def parse_key(key: str) -> tuple:
+    """'external_forces.0.force' or 'external_forces[0].force' -> ('external_forces', 0, 'force')."""
+    parts = re.findall(r"[^.\[\]]+", key)
+    return tuple(int(p) if p.isdigit() else p for p in parts)
+
+
+def _strip(annotation: Any) -> Any:
+    if get_origin(annotation) in (Union, getattr(__import__("types"), "UnionType", Union)):
+        args = [a for a in get_args(annotation) if a is not type(None)]
+        if len(args) == 1:
+            return args[0]
+    return annotation
+
+
+def check_key(path: tuple, data: Any) -> str | None:
+    """Why `path` is not a key of the Scenario schema (given the base's `data`), or None."""
+    annotation: Any = Scenario
+    if not path:
+        return "is empty (expected a key path such as muscle.K)"
+    for depth, part in enumerate(path):
+        where = loader._format_path(path[:depth])
+        annotation = _strip(annotation)
+        origin = get_origin(annotation)
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            if part not in annotation.model_fields:
+                owner = f"'{where}'" if depth else "a scenario"
+                return f"'{part}' is not a key of {owner} (allowed: {', '.join(annotation.model_fields)})"
+            annotation = annotation.model_fields[part].annotation
+        elif origin is dict:
+            key_type, annotation = get_args(annotation)
+            names = get_args(key_type) if get_origin(key_type) is Literal else ()
+            if names and part not in names:
+                return f"'{part}' is not a key of '{where}' (allowed: {', '.join(map(str, names))})"
+        elif origin in (tuple, list):
+            args = get_args(annotation)
+            length = len(data) if isinstance(data, (list, tuple)) else 0
+            if args and args[-1] is not Ellipsis and origin is tuple:
+                length = len(args)
+            if not isinstance(part, int):
+                return f"'{where}' is a list: expected an index, got '{part}'"
+            if part >= length:
+                return f"index {part} is out of range: '{where}' has {length} item(s) in the base scenario"
+            annotation = args[0] if (origin is list or args[-1] is Ellipsis) else args[part]
+        else:
+            name = getattr(annotation, "__name__", str(annotation))
+            return f"'{where}' is a {name} value: it has no key '{part}'"
+        data = data.get(part) if isinstance(data, dict) else (
+            data[part] if isinstance(data, (list, tuple)) and isinstance(part, int) and part < len(data) else None)
+    return None
+
+
+def set_key(data: dict, path: tuple, value: Any) -> None:
+    """Set `value` at `path` in the scenario data (a checked path), creating absent mappings."""
+    node = data
+    for i, part in enumerate(path[:-1]):
+        nxt = node[part] if isinstance(part, int) else node.get(part)
+        if nxt is None:
+            nxt = {}
+            node[part] = nxt
+        elif isinstance(nxt, tuple):
+            nxt = list(nxt)
+            node[part] = nxt
+        node = nxt
+    node[path[-1]] = copy.deepcopy(value)
+
+
+# -- combinations ----------------------------------------------------------------------------
+
+
+def combinations(sweep: Sweep, doc) -> list[dict[str, Any]]:
+    """Axis key -> value, one dict per run (grid: itertools.product in axis order; random:
+    independent uniform draws, from the list / discrete range or from [start, stop])."""
+    keys = list(sweep.axes)
+    if sweep.mode == "grid":
+        if sweep.samples is not None:
+            raise doc.error(("samples",), "is only used with mode: random", key=True)
+        values = []
+        for key, axis in sweep.axes.items():
+            v = axis.values() if isinstance(axis, Range) else list(axis)
+            if v is None:
+                raise doc.error(("axes", key), "a grid range needs num or step "
+                                "(only mode: random draws from a continuous range)", key=True)
+            if not v:
+                raise doc.error(("axes", key), "has no values")
+            values.append(v)
+        return [dict(zip(keys, combo)) for combo in itertools.product(*values)]
+    if sweep.samples is None:
+        raise doc.error(("mode",), "random needs samples: N", key=True)
+    rng = np.random.default_rng(sweep.seed)
+    runs = [{} for _ in range(sweep.samples)]
+    for key, axis in sweep.axes.items():
+        discrete = axis.values() if isinstance(axis, Range) else list(axis)
+        if discrete is not None and not discrete:
+            raise doc.error(("axes", key), "has no values")
+        for run in runs:
+            if discrete is None:
+                run[key] = float(f"{rng.uniform(axis.start, axis.stop):.12g}")
+            else:
+                run[key] = copy.deepcopy(discrete[int(rng.integers(len(discrete)))])
+    return runs
+
+
+# -- loading ---------------------------------------------------------------------------------
+
+
+def _validation_message(errors: ValidationError, doc) -> tuple[tuple, str, bool]:
+    """The first pydantic error of the sweep file as (key path, message, at the key)."""
+    def yaml_path(loc):  # drop the union tag pydantic puts after axes.<key>
+        loc = tuple(loc)
+        return loc[:2] + loc[3:] if len(loc) > 2 and loc[0] == "axes" else loc
+
+    first = min(errors.errors(), key=lambda e: doc.line(yaml_path(e["loc"])))
+    loc = yaml_path(first["loc"])
+    if first["type"] == "extra_forbidden":
+        owner = Range if loc[:1] == ("axes",) else Sweep
+        return loc, f"unknown key '{loc[-1]}' (allowed: {', '.join(owner.model_fields)})", True
+    if first["type"] == "list_type" and loc[:1] == ("axes",):
+        return loc, (f"{first.get('input')!r}: expected a list of values or {{start, stop, num}} "
+                     "or {start, stop, step}"), False
+    path, message, key = loader._message(dict(first, loc=loc), doc)
+    return path, message, key
+
+
+def _scenario_error(scenario_data: dict) -> tuple[Scenario | None, tuple, str]:
+    """Validate generated scenario data: (Scenario or None, error key path, message)."""
+    try:
+        scenario = Scenario.model_validate(scenario_data)
+    except ValidationError as errors:
+        first = errors.errors()[0]
+        path, message, _ = loader._message(first, None)
+        return None, tuple(path), message
+    for path, message in semantic_errors(scenario):
+        return None, tuple(path), message
+    return scenario, (), ""
+
+
+def _read(file: Path) -> str:
+    try:
+        return file.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{file}: no such sweep file") from None
+    except OSError as error:
+        raise ScenarioError(f"{file}: cannot read: {error.strerror}") from None
+
+
+def load(file: str | Path, output: str | Path | None = None, check_models: bool = True) -> Plan:
+    """Read the sweep file, load its base scenario, generate and validate every run.
+    Builds (or finds) the FMUs once, here in the client. Raises ScenarioError (one line,
+    exit code 2) for a mistake in the sweep file or its base scenario."""
+    from cosim.scenario.system import ModelError, build, fmu_paths
+
+    file = Path(file)
+    doc = loader._Document(file, _read(file))
+    if not isinstance(doc.data, dict):
+        raise doc.error((), f"expected a mapping of keys, got {type(doc.data).__name__}")
+    try:
+        sweep = Sweep.model_validate(doc.data)
+    except ValidationError as errors:
+        raise doc.error(*_validation_message(errors, doc)) from None
+
+    base_file = file.parent / sweep.base
+    try:
+        base_text = base_file.read_text(encoding="utf-8")
+    except OSError:
+        raise doc.error(("base",), f"no such scenario file '{base_file}'") from None
+    base, base_doc = loader.parse(base_text, base_file)
+    try:
+        models = fmu_paths(base, base_file.parent)
+    except ModelError as error:
+        raise base_doc.error(error.path, error.message) from None
+    fmus = {"drive": str(Path(models.drive).resolve()), "muscle": str(Path(models.muscle).resolve())}
+    base_data = base.model_dump(mode="json")
+    for key in ("drive", "muscle"):  # explicit FMU files: absolute, as the runs live elsewhere
+        if base_data["fmus"][key] is not None:
+            base_data["fmus"][key] = fmus[key]
+
+    paths = {}
+    for key in sweep.axes:
+        paths[key] = parse_key(key)
+        problem = check_key(paths[key], base_data)
+        if problem:
+            raise doc.error(("axes", key), problem, key=True)
+
+    runs = []
+    for params in combinations(sweep, doc):
+        data = copy.deepcopy(base_data)
+        for key, value in params.items():
+            set_key(data, paths[key], value)
+        scenario, path, message = _scenario_error(data)
+        if scenario is None:
+            runs.append(Run(params, None, _hash_params(params), "invalid", f"{loader._format_path(path)}: {message}"))
+            continue
+        run = Run(params, scenario, run_id(scenario))
+        if check_models:
+            run.status, run.error = _check_models(scenario, fmus, base_file.parent, paths, doc, build, ModelError)
+        runs.append(run)
+
+    name = sweep.name or file.stem
+    if output is not None:
+        folder = Path(output)
+    elif sweep.output is not None:
+        folder = file.parent / sweep.output
+    else:
+        folder = Path("out") / "sweeps" / name
+    return Plan(file=file, name=name, sweep=sweep, base_file=base_file, output=folder.resolve(), runs=runs,
+                metrics=tuple(sweep.metrics or METRICS), fmus=fmus, v_max_default=_v_max(models.drive),
+                scheduler=sweep.scheduler, axis_keys=tuple(sweep.axes))
+
+
+def _hash_params(params: dict) -> str:
+    text = json.dumps(params, sort_keys=True, default=str)
+    return "invalid-" + hashlib.sha256(text.encode("utf-8")).hexdigest()[:8]
+
+
+def _check_models(scenario, fmus, base_dir, paths, doc, build, ModelError) -> tuple[str, str]:
+    """Build the run's system once (names against the FMUs, the leg at its start). A model
+    error at an axis key is a sweep mistake; any other failure makes the run invalid."""
+    data = yaml.safe_load(run_yaml(scenario, fmus))
+    try:
+        build(Scenario.model_validate(data), base_dir)
+    except ModelError as error:
+        for key, path in paths.items():
+            if tuple(error.path) == path:
+                raise doc.error(("axes", key), error.message, key=True) from None
+        return "invalid", f"{loader._format_path(error.path)}: {error.message}"
+    except Exception as error:  # noqa: BLE001 - the leg model's own checks (ValueError, ...)
+        return "invalid", one_line(error)
+    return "pending", ""
+
+
+def _v_max(drive_fmu: str | Path) -> float:
+    """The MotorDrive FMU's default supply voltage V_max, V."""
+    from cosim.engine import FmuComponent
+
+    return float(FmuComponent(Path(drive_fmu), "probe_drive").variables["V_max"].start)
+
+
+def one_line(error: BaseException) -> str:
+    """'Type: message' on one line; an FMU's captured log is left out."""
+    text = str(error).split("\n  log: ")[0]
+    return " ".join(f"{type(error).__name__}: {text}".split())
