@@ -16,7 +16,6 @@ The external force inputs leg.F_ext_x / F_ext_z are driven by engine events only
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,7 +56,6 @@ from .schema import GAIN_SI, Scenario
 
 REPO = Path(cosim.__file__).resolve().parents[1]
 SIDES = ("left", "right")
-FMU_DIR_VARIABLE = "COSIM_FMUS"
 JOINT_NAMES = ("hip", "knee", "ankle")
 
 
@@ -321,8 +319,7 @@ class Models:
 
 def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     """The MotorDrive and Muscle FMU files: explicit ones from the scenario (relative to
-    `base`, the scenario's folder), else the prebuilt ones in the folder named by the
-    environment variable COSIM_FMUS, else built on demand (when out of date) into <repo>/fmus."""
+    `base`, the scenario's folder), else built on demand (when out of date) into <repo>/fmus."""
     base = base or Path.cwd()
     explicit = {}
     for key in ("drive", "muscle"):
@@ -334,14 +331,7 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
             explicit[key] = path
     missing = [model for key, model in (("drive", "MotorDrive"), ("muscle", "Muscle")) if key not in explicit]
     built = {}
-    prebuilt = os.environ.get(FMU_DIR_VARIABLE)
-    if missing and prebuilt:
-        for model in missing:
-            path = Path(prebuilt) / f"{model}.fmu"
-            if not path.exists():
-                raise ModelError(("fmus",), f"{FMU_DIR_VARIABLE}={prebuilt} has no {model}.fmu")
-            built[model] = path
-    elif missing:
+    if missing:
         from cosim.toolchain.builder import build_all
 
         for result in build_all(REPO / "modelica", REPO / "fmus", fmi_version=2, only=missing):

@@ -1,5 +1,5 @@
 """End-to-end: cosim run / plot on the shipped scenarios, reproducibility, failure handling,
-and physics sanity. The FMUs come from <repo>/fmus (built on demand) or $COSIM_FMUS."""
+and physics sanity. The FMUs come from <repo>/fmus (built on demand)."""
 
 import json
 import shutil
