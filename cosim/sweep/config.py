@@ -253,7 +253,8 @@ def _validation_message(errors: ValidationError, doc) -> tuple[tuple, str, bool]
         loc = tuple(loc)
         return loc[:2] + loc[3:] if len(loc) > 2 and loc[0] == "axes" else loc
 
-    first = min(errors.errors(), key=lambda e: doc.line(yaml_path(e["loc"])))
+    # An unknown key before a missing one: a misspelt key is what makes the other missing.
+    first = min(errors.errors(), key=lambda e: (e["type"] == "missing", doc.line(yaml_path(e["loc"]))))
     loc = yaml_path(first["loc"])
     if first["type"] == "extra_forbidden":
         owner = Range if loc[:1] == ("axes",) else Sweep
