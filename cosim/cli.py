@@ -86,6 +86,14 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _references(args: argparse.Namespace) -> int:
+    from cosim.scenario.references import regenerate
+
+    for csv in regenerate(args.scenarios, args.results):
+        print(csv)
+    return 0
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from cosim.sweep import execute, format_table, load
 
@@ -137,6 +145,11 @@ def _parser() -> argparse.ArgumentParser:
     comparison.add_argument("--signal-rtol", action="append", default=[], metavar="SIGNAL=RTOL",
                             help="relative band of one signal (repeatable)")
     comparison.set_defaults(handler=_compare)
+
+    references = commands.add_parser("references", help="regenerate the reference results of the shipped scenarios")
+    references.add_argument("--scenarios", type=Path, default=Path("scenarios"), help="folder of scenarios (default: scenarios)")
+    references.add_argument("--results", type=Path, default=Path("results"), help="folder for the references (default: results)")
+    references.set_defaults(handler=_references)
 
     info = commands.add_parser("info", help="describe an FMU: variables, causality, units, start values")
     info.add_argument("fmu", type=Path)

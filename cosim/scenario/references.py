@@ -1,0 +1,28 @@
+"""Reference results of the shipped scenarios, regenerated only on purpose (`cosim references`).
+
+For every `scenarios/*.yaml`: `results/<name>.csv`, its sidecar `results/<name>.csv.json`
+(scenario hash, versions, wall time) and the figures in `results/<name>_plots/`. CI runs
+each scenario again and checks it against these files with `cosim compare`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .plots import plot_results
+from .run import run_file
+
+
+def shipped_scenarios(folder: Path) -> list[Path]:
+    return sorted(Path(folder).glob("*.yaml"))
+
+
+def regenerate(scenarios: Path, results: Path) -> list[Path]:
+    """Runs every scenario of ``scenarios`` into ``results``; returns the CSV paths."""
+    written = []
+    for scenario in shipped_scenarios(scenarios):
+        csv = Path(results) / f"{scenario.stem}.csv"
+        run_file(scenario, csv, progress=False)
+        plot_results(csv, Path(results) / f"{scenario.stem}_plots")
+        written.append(csv)
+    return written
