@@ -52,10 +52,25 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_monolithic(args: argparse.Namespace) -> int:
+    from cosim.scenario import monolithic
+    from cosim.scenario.loader import load_built
+    from cosim.scenario.run import default_output
+
+    scenario, _, _ = load_built(args.scenario)
+    output = args.output or default_output(scenario.name + "_monolithic")
+    output.parent.mkdir(parents=True, exist_ok=True)
+    monolithic.simulate(scenario, scenario.simulation.step).to_csv(output, index=False)
+    print(f"{output}  (monolithic reference, Radau rtol 1e-10)")
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
     from cosim.engine import CosimError
     from cosim.scenario.run import run_file, sidecar_path
 
+    if args.monolithic:
+        return _run_monolithic(args)
     try:
         meta = run_file(args.scenario, args.output, progress=False if args.quiet else None)
     except CosimError as error:
@@ -65,6 +80,31 @@ def _run(args: argparse.Namespace) -> int:
     print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
           f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
     print(f"{sidecar_path(Path(meta['csv']))}")
+    return 0
+
+
+def _convergence(args: argparse.Namespace) -> int:
+    from cosim.scenario import convergence
+    from cosim.scenario.loader import load_built
+
+    scenario, _, _ = load_built(args.scenario)
+    if args.stop_time is not None:
+        scenario = convergence._with_simulation(scenario, stop_time=args.stop_time)
+    try:
+        steps = [float(s) for s in args.steps.split(",")]
+        runs = [(a.split(":")[0], int(a.split(":")[1]) if ":" in a else 0) for a in args.algorithms.split(",")]
+    except ValueError:
+        raise UserError(f"--steps takes numbers and --algorithms NAME[:ORDER] lists, got {args.steps!r}, {args.algorithms!r}") from None
+    unknown = [name for name, _ in runs if name not in convergence.ALGORITHMS]
+    if unknown:
+        raise UserError(f"--algorithms: {', '.join(unknown)} is not one of {', '.join(convergence.ALGORITHMS)}")
+    table, reference = convergence.study(scenario, steps, runs)
+    args.output.mkdir(parents=True, exist_ok=True)
+    table.to_csv(args.output / "convergence.csv", index=False)
+    reference.to_csv(args.output / "monolithic.csv", index=False)
+    convergence.plot(table, args.output / "convergence.png")
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(args.output / "convergence.csv")
     return 0
 
 
@@ -125,7 +165,18 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-o", "--output", type=Path, default=None,
                      help="results CSV (default: out/<scenario name>.csv)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--monolithic", action="store_true",
+                     help="integrate the whole coupled system as one stiff ODE instead (stance leg only)")
     run.set_defaults(handler=_run)
+
+    convergence = commands.add_parser("convergence", help="co-simulation error against the monolithic reference, per step and algorithm")
+    convergence.add_argument("scenario", type=Path, help="scenario YAML file (stance leg)")
+    convergence.add_argument("--steps", default="0.004,0.002,0.001,0.0005", help="communication steps in s, comma-separated")
+    convergence.add_argument("--algorithms", default="jacobi,gauss_seidel",
+                             help="comma-separated ALGORITHM[:EXTRAPOLATION], e.g. jacobi,jacobi:1,gauss_seidel")
+    convergence.add_argument("--stop-time", type=float, default=None, help="shorter horizon in s (default: the scenario's)")
+    convergence.add_argument("-o", "--output", type=Path, default=Path("out/convergence"), help="folder for the table and plot")
+    convergence.set_defaults(handler=_convergence)
 
     validate = commands.add_parser("validate", help="check a scenario (and its FMU names) without running it")
     validate.add_argument("scenario", type=Path, help="scenario YAML file")

@@ -356,12 +356,14 @@ class Built:
     models: Models
 
 
-def drive_start_values(s: Scenario, muscle: str, x0: float, drive_params: dict) -> dict[str, float]:
+def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, float]) -> dict[str, float]:
+    """MotorDrive start values of one muscle: gains in SI, the scenario's overrides, and the
+    motor angle that puts the cable at x0 (m); ``defaults`` are the FMU's parameter values."""
     g = s.gains_of(muscle)
     values = {"Kp": g.Kp * GAIN_SI, "Kd": g.Kd * GAIN_SI}
     values.update(s.motor)
-    ratio = values.get("ratio", drive_params["ratio"].start)
-    r_drum = values.get("r_drum", drive_params["r_drum"].start)
+    ratio = values.get("ratio", defaults["ratio"])
+    r_drum = values.get("r_drum", defaults["r_drum"])
     values["motor.phi"] = x0 * ratio / r_drum
     return values
 
@@ -377,13 +379,14 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     probe = FmuComponent(models.drive, "probe_drive")
     _check_parameters(probe, s.motor, "motor")
     _check_parameters(FmuComponent(models.muscle, "probe_muscle"), s.muscle, "muscle")
+    defaults = {name: v.start for name, v in probe.variables.items()}
     for j in range(s.legs):
         p = leg_prefix(s, j)
         for k, m in enumerate(s.used_muscles):
             tag = muscle_tag(s, j, m)
             drive, muscle = f"drive_{tag}", f"muscle_{tag}"
             components.append(FmuComponent(models.drive, drive,
-                                           drive_start_values(s, m, float(x0[j, k]), probe.variables)))
+                                           drive_start_values(s, m, float(x0[j, k]), defaults)))
             components.append(FmuComponent(models.muscle, muscle, dict(s.muscle)))
             connections += [
                 Connection(f"leg.{p}x_ref_{m}", f"{drive}.x_ref"),
