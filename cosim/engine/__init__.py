@@ -11,9 +11,15 @@ Concepts, one module each, after libcosim:
   causality, type, unit). ``System.unconnected_inputs()`` lists what no connection drives.
 - **algorithm** (``algorithm``): ``Jacobi`` or ``GaussSeidel`` coupling, with input
   extrapolation of order 0-2 and optional iterative (strong) coupling (``Iteration``).
+  ``Adaptive(base=Jacobi() | GaussSeidel(), tolerance=...)`` chooses each communication
+  step by step doubling (one step of H against two of H/2 from saved states, error on the
+  exchanged outputs, rollback on rejection); every component must be able to save state.
 - **events** (``events``): ``SetValue`` and ``Ramp`` on inputs or parameters at given times.
-- **execution** (``execution``): owns time (start + k*h), initialises, applies events
-  before each step, steps the coupling and notifies observers after it.
+- **execution** (``execution``): owns time (start + k*step_size from an integer tick count
+  k), initialises, applies events before each step, steps the coupling and notifies
+  observers after it. Steps are one tick (fixed), a given ``step_sequence`` of ticks, or
+  chosen by ``Adaptive`` (power-of-two ticks, landing on event times and the stop time);
+  ``RunSummary`` reports accepted/rejected steps and the smallest/largest step.
 - **observers** (``observers``): ``Recorder`` feeding ``CsvWriter`` / ``Table`` sinks, and
   ``ProgressBar``.
 - **errors** (``errors``): ``CosimError`` and its subclasses.
@@ -24,9 +30,12 @@ Example::
     recorder = Recorder(["a.x", "b.y"], sinks=[CsvWriter("out.csv")])
     Execution(system, GaussSeidel(), step_size=1e-3, start_time=0.0, stop_time=1.0,
               observers=[recorder, ProgressBar()]).run()
+    # error-controlled: steps are power-of-two multiples of the 1e-4 s time base
+    Execution(system, Adaptive(GaussSeidel(), tolerance=1e-6), step_size=1e-4,
+              start_time=0.0, stop_time=1.0, observers=[recorder]).run()
 """
 
-from .algorithm import Algorithm, CouplingStatistics, GaussSeidel, Iteration, Jacobi
+from .algorithm import Adaptive, Algorithm, CouplingStatistics, GaussSeidel, Iteration, Jacobi
 from .component import Component, PythonComponent
 from .errors import (
     ComponentError,
@@ -43,6 +52,7 @@ from .system import Connection, System
 from .variables import Causality, Variable, VariableType
 
 __all__ = [
+    "Adaptive",
     "Algorithm",
     "Causality",
     "Component",

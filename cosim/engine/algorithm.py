@@ -13,6 +13,10 @@ that accepts input derivatives gets that polynomial's value and derivatives at t
 otherwise its value at the step midpoint is held during the step. Order 0 holds the latest
 value (classic zero-order hold).
 
+Communication steps may vary (``Coupling.step`` takes the step as a whole number of ticks
+of the time base): the sample times are kept in ticks, and the extrapolation weights for a
+pattern of past step sizes are computed once and cached, so a fixed-step run uses one set.
+
 Iterative coupling repeats a step from the components' saved states, every source now
 advanced, until the exchanged outputs change by less than the tolerance. With
 extrapolation order m >= 1, the first m steps have fewer than m+1 past samples; if every
@@ -63,7 +67,44 @@ class GaussSeidel:
     iteration: Iteration | None = None
 
 
-Algorithm = Jacobi | GaussSeidel
+@dataclass(frozen=True)
+class Adaptive:
+    """Error-controlled communication steps by step doubling, around a ``base`` algorithm.
+
+    From the saved states of every component, one step of H is taken, the states are
+    restored and two steps of H/2 are taken. The error estimate is the largest difference
+    of the exchanged (connected) outputs between the two, each scaled by
+    ``tolerance + relative_tolerance * |y|`` and, with ``per_unit_step``, by
+    ``run length / H``. At most 1 the two half steps are kept (the step is accepted);
+    otherwise components and exchange history are restored and H shrinks. The next H is
+    ``H * safety * error**(-1/q)``, rounded down to a power of two and at most doubling,
+    with q = p (``per_unit_step``) or p + 1 and p the order of the scheme (``order``;
+    None: extrapolation order + 1).
+
+    With ``per_unit_step`` the per-step estimates add up to at most the tolerance over the
+    run, so the global error on the exchanged outputs stays near the tolerance; without
+    it each step's estimate is bounded by the tolerance (fewer steps; the global error can
+    reach the number of steps times the tolerance).
+
+    With this algorithm the execution's ``step_size`` is the time base: every communication
+    step is a power-of-two multiple of it, H ranges from 2 to ``max_step`` in those units,
+    and steps are clipped to land on event times and on the stop time.
+    """
+
+    base: Jacobi | GaussSeidel = Jacobi()
+    tolerance: float = 1e-6
+    """Absolute tolerance on the exchanged outputs (their units)."""
+    relative_tolerance: float = 0.0
+    max_step: float | None = None
+    """Largest H (s); None: the run length."""
+    initial_step: float | None = None
+    """First H tried (s); None: ``max_step``."""
+    safety: float = 0.9
+    order: int | None = None
+    per_unit_step: bool = True
+
+
+Algorithm = Jacobi | GaussSeidel | Adaptive
 
 STARTUP_ITERATION = Iteration(tolerance=1e-13, max_iterations=30)
 
@@ -96,8 +137,10 @@ class _Port:
     output_view: np.ndarray
     gather: list[np.ndarray] = field(default_factory=list)
     """Per mode: flat indices (m+1, n_inputs) into the sample buffer."""
-    weights: list[list[np.ndarray]] = field(default_factory=list)
-    """Per mode, per start-up step (0..m): weights (terms, m+1, n_inputs)."""
+    plans: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    """Per step pattern (``Coupling._pattern``): weights (terms, m+1, n_inputs) per mode."""
+    terms: int = 1
+    capable: int = 0
     gathered: np.ndarray | None = None
     product: np.ndarray | None = None
     taylor: np.ndarray | None = None
@@ -107,12 +150,14 @@ class _Port:
 class Coupling:
     """Runtime of an algorithm on a system: exchanges values and steps the components."""
 
-    def __init__(self, system: System, algorithm: Algorithm, step_size: float) -> None:
+    def __init__(self, system: System, algorithm: Jacobi | GaussSeidel, step_size: float) -> None:
+        """``step_size`` (s) is the time base: ``step`` advances by whole numbers of it."""
         if algorithm.extrapolation_order not in (0, 1, 2):
             raise ConfigurationError(
                 f"extrapolation order must be 0, 1 or 2, not {algorithm.extrapolation_order}"
             )
         self._step_size = step_size
+        self._h = step_size
         self._order_m = algorithm.extrapolation_order
         self._sequential = isinstance(algorithm, GaussSeidel)
         self._iteration = algorithm.iteration
@@ -140,6 +185,11 @@ class Coupling:
         self._signals = self._samples[0]
         self._previous = np.zeros(len(self._columns))
         self._residual = np.zeros(len(self._columns))
+        self._ticks = [0] * (self._order_m + 2)
+        """Time of each sample row in ticks of the time base (row 0: the step's end)."""
+        self._pattern: tuple[int, ...] = ()
+        self._saved_samples = np.zeros_like(self._samples)
+        self._saved_ticks = [0] * (self._order_m + 2)
 
         self._components = components
         self._links = list(system.links)
@@ -150,6 +200,11 @@ class Coupling:
         self._states: list[object] = [None] * len(components)
         if self._iteration is None and all(c.can_save_state for c in components):
             self._startup_steps = self._order_m
+
+    @property
+    def signals(self) -> np.ndarray:
+        """The latest exchanged outputs, one per connected output (a live view)."""
+        return self._signals
 
     @property
     def order(self) -> tuple[str, ...]:
@@ -184,11 +239,37 @@ class Coupling:
                 break
         self._samples[1:] = self._signals
 
-    def step(self, step_index: int, time: float) -> None:
-        """Advance every component from ``time`` to ``time + h`` (s)."""
+    def save_history(self) -> None:
+        """Remember the exchanged samples and their times (for ``restore_history``)."""
+        np.copyto(self._saved_samples, self._samples)
+        self._saved_ticks[:] = self._ticks
+
+    def restore_history(self) -> None:
+        """Go back to the samples of the last ``save_history`` (after restoring states)."""
+        np.copyto(self._samples, self._saved_samples)
+        self._ticks[:] = self._saved_ticks
+
+    def step(self, step_index: int, time: float, ticks: int = 1) -> None:
+        """Advance every component from ``time`` by ``ticks`` time-base steps (s).
+
+        ``step_index`` counts the communication steps taken before this one (it selects the
+        start-up rules of extrapolation).
+        """
         samples = self._samples
-        for row in range(self._order_m + 1, 0, -1):
+        self._h = ticks * self._step_size
+        m = self._order_m
+        for row in range(m + 1, 0, -1):
             np.copyto(samples[row], samples[row - 1])
+        if m:
+            t = self._ticks
+            for row in range(m + 1, 0, -1):
+                t[row] = t[row - 1]
+            t[0] = t[1] + ticks
+            startup = step_index if step_index < m else m
+            if m == 1:
+                self._pattern = (startup, ticks, t[1] - t[2])
+            else:
+                self._pattern = (startup, ticks, t[1] - t[2], t[2] - t[3])
         iteration = self._iteration
         if iteration is None:
             if step_index >= self._startup_steps:
@@ -218,7 +299,7 @@ class Coupling:
             )
 
     def _pass(self, step_index: int, time: float, mode: int) -> None:
-        h = self._step_size
+        h = self._h
         port = None
         try:
             for port in self._ordered_ports:
@@ -247,7 +328,10 @@ class Coupling:
             self._hold_latest(port)
             return
         np.take(self._flat_samples, port.gather[mode], out=port.gathered)
-        weights = port.weights[mode][min(step_index, self._order_m)]
+        plan = port.plans.get(self._pattern)
+        if plan is None:
+            plan = port.plans[self._pattern] = self._plan_weights(port, self._pattern)
+        weights = plan[mode]
         np.multiply(weights, port.gathered, out=port.product)
         np.sum(port.product, axis=1, out=port.taylor)
         rows = port.taylor_rows
@@ -319,27 +403,41 @@ class Coupling:
         return self._sequential and self._rank[link.source_component] < self._rank[link.target_component]
 
     def _plan_extrapolation(self, port: _Port) -> None:
-        m, h, n_columns = self._order_m, self._step_size, len(self._columns)
-        capable = min(m, port.component.max_input_derivative_order)
-        terms = capable + 1 if capable else 1
+        m, n_columns = self._order_m, len(self._columns)
+        port.capable = min(m, port.component.max_input_derivative_order)
+        port.terms = terms = port.capable + 1 if port.capable else 1
         samples = np.arange(m + 1)
         for mode in (_FIRST, _ITERATE):
             advanced = np.ones_like(port.advanced) if mode == _ITERATE else port.advanced
             first_row = np.where(advanced, 0, 1)
             port.gather.append((first_row[np.newaxis, :] + samples[:, np.newaxis]) * n_columns
                                + port.sources[np.newaxis, :])
-            per_step = []
-            for step_index in range(m + 1):
-                weights = np.zeros((terms, m + 1, len(port.sources)))
-                for i, is_advanced in enumerate(advanced):
-                    degree = min(m, step_index + 1 if is_advanced else step_index)
-                    offsets = (1 if is_advanced else 0) - np.arange(degree + 1)
-                    rule = (start_derivative_weights(offsets, terms, h) if capable
-                            else midpoint_weights(offsets))
-                    weights[:, : degree + 1, i] = rule
-                per_step.append(weights)
-            port.weights.append(per_step)
         port.gathered = np.zeros((m + 1, len(port.sources)))
         port.product = np.zeros((terms, m + 1, len(port.sources)))
         port.taylor = np.zeros((terms, len(port.sources)))
         port.taylor_rows = tuple(port.taylor[d] for d in range(terms))
+
+    def _plan_weights(self, port: _Port, pattern: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+        """Weights for a step pattern (start-up index, step ticks, gaps between past samples).
+
+        Sample row r lies ``offsets[r]`` steps after the step start (row 1), so equal steps
+        give offsets 1, 0, -1, ... as in the fixed-step rules.
+        """
+        m, terms = self._order_m, port.terms
+        startup, ticks, gaps = pattern[0], pattern[1], pattern[2:]
+        row_ticks = np.concatenate(([ticks, 0], -np.cumsum(gaps)))
+        offsets_of_rows = row_ticks / ticks
+        h = ticks * self._step_size
+        plan = []
+        for mode in (_FIRST, _ITERATE):
+            advanced = np.ones_like(port.advanced) if mode == _ITERATE else port.advanced
+            weights = np.zeros((terms, m + 1, len(port.sources)))
+            for i, is_advanced in enumerate(advanced):
+                degree = min(m, startup + 1 if is_advanced else startup)
+                first = 0 if is_advanced else 1
+                offsets = offsets_of_rows[first:first + degree + 1]
+                rule = (start_derivative_weights(offsets, terms, h) if port.capable
+                        else midpoint_weights(offsets))
+                weights[:, : degree + 1, i] = rule
+            plan.append(weights)
+        return tuple(plan)

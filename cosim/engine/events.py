@@ -1,8 +1,10 @@
 """Scenario events: set or ramp an input or parameter from a given time on.
 
 Like libcosim's override, an event on a connected input takes that input over: from the
-event's step on, the connection no longer drives it. An event applies before the step that
-starts at its time (or at the first step starting after it, if the time is off the grid).
+event's step on, the connection no longer drives it. Times are counted in ticks of the time
+base (the fixed step, or the base of a variable-step run). An event applies before the first
+step that starts at or after its time (rounded up to a tick if it is off the grid). A ramp
+holds its value during a step, taking the value at the step start.
 """
 
 from __future__ import annotations
@@ -69,7 +71,7 @@ class _ActiveRamp:
 
 
 class EventSchedule:
-    """The events of one run, turned into step indices and resolved handles."""
+    """The events of one run, turned into ticks of the time base and resolved handles."""
 
     def __init__(
         self,
@@ -98,11 +100,19 @@ class EventSchedule:
         self._pending.sort(key=lambda item: (item[0], item[1]))
         self._next = 0
         self._ramps: list[_ActiveRamp] = []
+        ends = [self._first_step_at(e.end_time) for e in events if isinstance(e, Ramp)]
+        self.boundaries: tuple[int, ...] = tuple(sorted(
+            {item[0] for item in self._pending} | {t for t in ends if t < step_count}
+        ))
+        """Ticks at which an event starts or a ramp ends (a variable step lands on them)."""
 
     def apply(self, step: int, time: float, coupling: Coupling) -> None:
-        """Apply the events due before step ``step``, which starts at ``time`` (s)."""
+        """Apply the events due before the step starting at tick ``step``, time ``time`` (s).
+
+        Calling it again at the same tick only rewrites the ramps' values.
+        """
         pending = self._pending
-        while self._next < len(pending) and pending[self._next][0] == step:
+        while self._next < len(pending) and pending[self._next][0] <= step:
             _, _, event, target = pending[self._next]
             self._next += 1
             coupling.disconnect(target.position, target.variable)

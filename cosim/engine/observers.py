@@ -1,6 +1,6 @@
 """Observers: notified by the execution after each step; they never sit in stepping code.
 
-``Recorder`` samples chosen variables every n steps and hands rows to sinks (``CsvWriter``,
+``Recorder`` samples chosen variables every n completed steps and hands rows to sinks (``CsvWriter``,
 ``Table``); ``ProgressBar`` shows progress with tqdm.
 """
 
@@ -21,7 +21,11 @@ from .system import System, VariableRef
 
 @dataclass(frozen=True)
 class RunInfo:
-    """What observers learn when a run starts (times in s)."""
+    """What observers learn when a run starts (times in s).
+
+    ``step_size`` is the time base and ``step_count`` the run length in its ticks; in a
+    fixed-step run they are the step and the number of steps.
+    """
 
     system: System
     start_time: float
@@ -30,7 +34,12 @@ class RunInfo:
 
 
 class Observer(Protocol):
-    """Receives the execution's notifications; ``step`` counts completed steps (0: initial)."""
+    """Receives the execution's notifications.
+
+    ``step_completed(step, time)`` comes after the initialisation (step 0) and after each
+    completed (accepted) step; ``step`` is the time reached in ticks of ``RunInfo.step_size``,
+    which in a fixed-step run is the number of completed steps.
+    """
 
     def simulation_started(self, run: RunInfo) -> None: ...
 
@@ -64,9 +73,10 @@ class _Probe:
 
 
 class Recorder:
-    """Samples ``variables`` ("component.variable") after every ``every``-th step.
+    """Samples ``variables`` ("component.variable") after every ``every``-th completed step.
 
-    The initial values (step 0) and the final step are always recorded.
+    Steps are counted as they are notified, so a variable-step run records every
+    ``every``-th accepted step. The initial values and the final step are always recorded.
     """
 
     def __init__(self, variables: Sequence[str], sinks: Sequence[Sink], every: int = 1) -> None:
@@ -80,6 +90,7 @@ class Recorder:
         self._probes: list[_Probe] = []
         self._row = np.zeros(len(self.columns))
         self._last_step = 0
+        self._count = 0
 
     def simulation_started(self, run: RunInfo) -> None:
         self.units = {"time": "s"}
@@ -99,11 +110,14 @@ class Recorder:
                 columns=np.array([column for column, _ in entries], dtype=np.intp),
             ))
         self._last_step = run.step_count
+        self._count = 0
         for sink in self._sinks:
             sink.begin(self.columns)
 
     def step_completed(self, step: int, time: float) -> None:
-        if step % self._every and step != self._last_step:
+        count = self._count
+        self._count = count + 1
+        if count % self._every and step != self._last_step:
             return
         row = self._row
         row[0] = time
@@ -193,7 +207,7 @@ class Table:
 
 
 class ProgressBar:
-    """A tqdm bar over the steps; hidden when stderr is not a terminal or ``disable``."""
+    """A tqdm bar over the run (in ticks of the time base); hidden when stderr is not a terminal or ``disable``."""
 
     def __init__(self, disable: bool | None = None, updates: int = 200) -> None:
         self._disable = disable
@@ -207,7 +221,7 @@ class ProgressBar:
         self._stride = max(1, run.step_count // self._updates)
 
     def step_completed(self, step: int, time: float) -> None:
-        if step % self._stride == 0:
+        if step - self._bar.n >= self._stride:
             self._bar.update(step - self._bar.n)
 
     def simulation_finished(self, time: float) -> None:
