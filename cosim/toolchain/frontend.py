@@ -48,6 +48,11 @@ class Reference:
 
 
 @dataclass(frozen=True)
+class Time:
+    """The independent variable ``time`` (s)."""
+
+
+@dataclass(frozen=True)
 class Operation:
     """An operator or builtin applied to operands: ``add``, ``greater``, ``sin``, ``if`` ..."""
 
@@ -55,7 +60,7 @@ class Operation:
     operands: tuple["Expression", ...]
 
 
-Expression = Union[Constant, Reference, Operation]
+Expression = Union[Constant, Reference, Time, Operation]
 
 
 @dataclass(frozen=True)
@@ -147,6 +152,8 @@ class _GraphReader:
                 raise self._unsupported(index, f"literal {value!r}")
             return Constant(float(value))
         if kind == "coordinate":
+            if body == "time":
+                return Time()
             role, variable = next(iter(body.items()))
             return Reference(variable, derivative=(role == "derivative"))
         if kind == "binary":
@@ -194,8 +201,8 @@ _EVALUATE = {
 def _evaluate(tree: Expression) -> float:
     if isinstance(tree, Constant):
         return tree.value
-    if isinstance(tree, Reference):
-        raise _NotConstant(f"variable #{tree.variable}")
+    if isinstance(tree, (Reference, Time)):
+        raise _NotConstant("time" if isinstance(tree, Time) else f"variable #{tree.variable}")
     if tree.operator not in _EVALUATE:
         raise _NotConstant(tree.operator)
     return float(_EVALUATE[tree.operator](*(_evaluate(o) for o in tree.operands)))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from cosim.toolchain.frontend import Constant, Equation, Expression, FlatModel, ModelicaError, Operation, Reference
+from cosim.toolchain.frontend import Constant, Equation, Expression, FlatModel, ModelicaError, Operation, Reference, Time
 
 # Radau IIA, 3 stages: order 5, L-stable, stiffly accurate (last stage = end of step).
 _S6 = math.sqrt(6.0)
@@ -90,6 +90,8 @@ class _Symbols:
     def expression(self, tree: Expression, equation: Equation) -> ca.SX:
         if isinstance(tree, Constant):
             return ca.SX(tree.value)
+        if isinstance(tree, Time):
+            return self.t
         if isinstance(tree, Reference):
             if tree.derivative:
                 if tree.variable not in self.derivative:

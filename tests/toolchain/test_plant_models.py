@@ -126,3 +126,17 @@ def test_direct_feedthrough_outputs_follow_their_inputs_without_a_step(fmu_dir):
     assert get_values(slave, vrs, ["V_demand", "V"]) == pytest.approx([kp * 2e-4, kp * 2e-4], rel=1e-12)
     slave.terminate()
     slave.freeInstance()
+
+
+def test_time_dependent_model_sees_the_simulation_time(tmp_path, fmi_version):
+    """`time` in an equation is the FMU's time: y = sin(w t) exactly, der(x) = t integrates to t^2/2."""
+    from cosim.toolchain.builder import build_fmu
+
+    (tmp_path / "Clock.mo").write_text(
+        "model Clock\n  parameter Real w(unit = \"rad/s\") = 6.0 \"angular frequency\";\n"
+        "  output Real y \"sine of time\";\n  output Real x(start = 0, fixed = true) \"integral of time\";\n"
+        "equation\n  y = sin(w * time);\n  der(x) = time;\nend Clock;\n")
+    result = simulate(build_fmu(tmp_path / "Clock.mo", tmp_path, fmi_version), ["y", "x"], 0.01, 100)
+    t = result[:, 0]
+    assert np.allclose(result[:, 1], np.sin(6.0 * t), rtol=0, atol=1e-14)
+    assert np.allclose(result[:, 2], t ** 2 / 2, rtol=1e-12, atol=1e-15)
