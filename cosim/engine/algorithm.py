@@ -73,7 +73,7 @@ class Adaptive:
 
     From the saved states of every component, one step of H is taken, the states are
     restored and two steps of H/2 are taken. The error estimate is the largest difference
-    of the exchanged (connected) outputs between the two, each scaled by
+    of the exchanged (connected) outputs, and of the ``watch`` outputs, between the two, each scaled by
     ``tolerance + relative_tolerance * |y|`` and, with ``per_unit_step``, by
     ``run length / H``. At most 1 the two half steps are kept (the step is accepted);
     otherwise components and exchange history are restored and H shrinks. The next H is
@@ -102,6 +102,9 @@ class Adaptive:
     safety: float = 0.9
     order: int | None = None
     per_unit_step: bool = True
+    watch: tuple[str, ...] = ()
+    """Further outputs ("component.variable") in the estimate, e.g. the end of a chain,
+    which no connection exchanges."""
 
 
 Algorithm = Jacobi | GaussSeidel | Adaptive

@@ -174,7 +174,10 @@ class Execution:
         components = self.system.components
         states: list = [None] * len(components)
         signals = coupling.signals
-        coarse, scale = np.zeros_like(signals), np.zeros_like(signals)
+        probes = [(component, component.resolve([variable.name]), np.zeros(1))
+                  for component, variable in map(self.system.variable, adaptive.watch)]
+        fine = np.zeros(len(signals) + len(probes))
+        coarse, scale = np.zeros_like(fine), np.zeros_like(fine)
         atol, rtol = adaptive.tolerance, adaptive.relative_tolerance
         order = adaptive.order if adaptive.order is not None else (
             adaptive.base.extrapolation_order + 1)
@@ -209,13 +212,14 @@ class Execution:
             while True:
                 half = h >> 1
                 coupling.step(index, time, h)
-                np.copyto(coarse, signals)
+                self._measure(signals, probes, coarse)
                 self._restore(components, states, coupling, events, tick, time)
                 coupling.step(index, time, half)
                 middle = tick + half
                 events.apply(middle, start + middle * base, coupling)
                 coupling.step(index + 1, start + middle * base, half)
-                error = self._error_norm(signals, coarse, scale, atol, rtol)
+                self._measure(signals, probes, fine)
+                error = self._error_norm(fine, coarse, scale, atol, rtol)
                 if adaptive.per_unit_step:
                     error /= h
                 if error <= 1.0 or h == 2:
@@ -249,6 +253,15 @@ class Execution:
             component.set_state(state)
         coupling.restore_history()
         events.apply(tick, time, coupling)
+
+    @staticmethod
+    def _measure(signals: np.ndarray, probes: list, out: np.ndarray) -> None:
+        """The exchanged outputs, then the watched outputs, into ``out``."""
+        count = len(signals)
+        out[:count] = signals
+        for i, (component, handle, value) in enumerate(probes, start=count):
+            component.get(handle, value)
+            out[i] = value[0]
 
     @staticmethod
     def _error_norm(signals: np.ndarray, coarse: np.ndarray, scale: np.ndarray,
@@ -291,6 +304,8 @@ class Execution:
                     f"adaptive {label} {step} s must be at least two steps of the time base "
                     f"{self.step_size} s"
                 )
+        for reference in adaptive.watch:
+            system.variable(reference)
         for component in system.components:
             if not component.can_save_state:
                 raise ConfigurationError(

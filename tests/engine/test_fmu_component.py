@@ -82,3 +82,30 @@ def test_an_fmu_error_names_component_time_function_and_log(lag_fmu):
     assert (error.component, error.time) == ("lag", 0.0)
     assert error.function in ("fmi2DoStep", "fmi3DoStep")
     assert error.log and "[Error]" in error.log[-1]
+
+
+def test_adaptive_run_rolls_fmus_back_and_equals_its_replay(lag_fmu):
+    """Two lags in a chain with error-controlled steps: rejected steps are rolled back
+    through FMU states, so the result equals a run of the accepted steps as a sequence.
+    The coupling error shows only in the end of the chain, which is watched."""
+    from cosim.engine import Adaptive, Connection
+
+    def chain():
+        first = FmuComponent(lag_fmu, "first", start_values={"u": 1.0, "T": 0.1})
+        second = FmuComponent(lag_fmu, "second", start_values={"T": 0.5})
+        return System([first, second], [Connection("first.y", "second.u")])
+
+    base, stop = 2.0**-12, 2.0
+    table = Table()
+    summary = Execution(chain(), Adaptive(Jacobi(), tolerance=1e-3, initial_step=1.0,
+                                                 watch=("second.y",)), base,
+                        0.0, stop, observers=[Recorder(["second.y"], sinks=[table])]).run()
+    assert summary.rejected_steps > 0 and table.times[-1] == stop
+    ticks = np.diff(np.round(table.times / base).astype(int)).tolist()
+    sequence = [part for h in ticks for part in ([h // 2, h // 2] if h > 1 else [1])]
+    replay = Table()
+    Execution(chain(), Jacobi(), base, 0.0, stop, step_sequence=sequence,
+              observers=[Recorder(["second.y"], sinks=[replay])]).run()
+    kept = np.isin(replay.times, table.times)
+    assert np.array_equal(replay.values[kept], table.values)
+    assert summary.steps < stop / base / 4
