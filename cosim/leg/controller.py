@@ -3,25 +3,18 @@ motor position references, one call per communication step."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .distribution import Distribution, DistributionParameters, distribute
-from .dynamics import inverse_dynamics
-from .kinematics import Chain, LegState, Phase, chains, full_angles, joint_reference
-from .muscles import MUSCLES, MuscleParameters, moment_arms, motor_reference, spring_stretch
+from .distribution import DistributionParameters, distributor
+from .dynamics import Vec2, _inverse_dynamics
+from .kinematics import LegState, Phase, Pose, _full_angles, _joint_reference, chains, pose
+from .muscles import MUSCLES, MuscleParameters, _static, moment_arms
 from .params import LegParameters
-from .trajectory import (
-    GaitParameters,
-    PathPoint,
-    hip,
-    stance_leg,
-    stance_target,
-    step_index,
-    swing_target,
-)
+from .trajectory import GaitParameters, Point, _hip, _stance_target, _swing_target, stance_leg, step_index
 
 
 @dataclass(frozen=True)
@@ -71,18 +64,32 @@ class LegCommand:
     report: Report
 
 
-@dataclass(frozen=True)
-class _Task:
-    chain: Chain
-    target: PathPoint  # chain tip relative to its base
-    base_acceleration: np.ndarray
-    force: np.ndarray  # known external force on the tip (N)
+class _PlanPoint:
+    """The plan of one chain at time t (s): joint angles q (rad), rates qd (rad/s) and
+    accelerations qdd (rad/s^2) as (a, b) pairs, the pose at q, the base acceleration
+    (m/s^2); and the feed-forward muscle forces (N) for the known force `force` (N)."""
+
+    __slots__ = ("t", "q", "qd", "qdd", "pose", "base_acceleration", "force", "forces")
+
+    def __init__(self, t: float, q: Vec2, qd: Vec2, qdd: Vec2, pose: Pose, base_acceleration: Vec2) -> None:
+        self.t, self.q, self.qd, self.qdd, self.pose = t, q, qd, qdd, pose
+        self.base_acceleration = base_acceleration
+        self.force: Vec2 | None = None
+        self.forces: list[float] = []
+
+
+def _no_force(t: float) -> tuple[float, float]:
+    return (0.0, 0.0)
 
 
 class Controller:
     """Controller of one stance leg (legs=1, the paper's figures 5-10; needs a one-step
     gait) or of two walking legs (legs=2). `known_force(t)` (N, world frame) is the push
-    on the hip that the stance leg compensates through -J^T F, eq. (12)."""
+    on the hip that the stance leg compensates through -J^T F, eq. (12).
+
+    Everything that depends on the parameters alone (chains, the distribution's
+    pseudo-inverse, null space and bounds, the moment arms) is set up here; a call works
+    on plain floats (`kinematics`, `dynamics` and `distribution` kernels)."""
 
     def __init__(
         self,
@@ -96,59 +103,110 @@ class Controller:
             raise ValueError("a single stance leg needs a one-step gait (n_steps=1)")
         self.params, self.gait, self.control, self.legs = params, gait, control, legs
         self.chains = chains(params, legs)
-        self.known_force = known_force or (lambda t: np.zeros(2))
+        self.known_force = known_force or _no_force
         self._M = moment_arms(params.r)
+        self._arms = tuple(tuple(row) for row in self._M.T.tolist())  # x_joint = M^T q, per muscle
+        self._distributors = {phase: distributor(phase, params, control.distribution) for phase in Phase}
+        self._plans: dict[tuple[Phase, int], list[_PlanPoint]] = {}  # see `_plan`
 
     def phase(self, leg: int, t: float) -> Phase:
         """Phase of `leg` at time t (s)."""
         return Phase.STANCE if stance_leg(self.gait, step_index(self.gait, t)) == leg else Phase.SWING
 
-    def _task(self, phase: Phase, k: int, t: float, force: np.ndarray) -> _Task:
+    def _task(self, phase: Phase, k: int, t: float) -> tuple[Point, Vec2]:
+        """The chain's tip path point at time t of step k (relative to its base) and the
+        base acceleration (m/s^2): the stance leg carries the hip, the swing leg hangs
+        from the (accelerating) hip."""
         if phase is Phase.STANCE:
-            return _Task(self.chains[phase], stance_target(self.gait, k, t), np.zeros(2), force)
-        return _Task(self.chains[phase], swing_target(self.gait, k, t), hip(self.gait, t).a, np.zeros(2))
+            return _stance_target(self.gait, k, t), (0.0, 0.0)
+        hip = _hip(self.gait, t)
+        return _swing_target(self.gait, k, t), (hip[4], hip[5])
 
-    def _feedforward(self, phase: Phase, k: int, t: float, force: np.ndarray) -> np.ndarray:
-        """Muscle forces (N) of the plan alone (no feedback) at time t of step k."""
-        task = self._task(phase, k, t, force)
-        q, qd, qdd = joint_reference(task.chain, task.target.p, task.target.v, task.target.a)
-        tau = inverse_dynamics(task.chain, q, qd, qdd, task.force, task.base_acceleration)
-        return distribute(tau, phase, self.params, self.control.distribution).forces
+    def _plan(self, phase: Phase, k: int, t: float) -> _PlanPoint:
+        """The plan of `phase` at time t (s) of step k. A call at t needs it at t - dt, t
+        and t + dt (the force rate); at a communication step h = dt the next call
+        needs t and t + dt again, so points are kept and reused for times that agree
+        to within round-off (the engine's t + h and its next time start + (i+1) h
+        differ by an ulp or so)."""
+        points = self._plans.get((phase, k))
+        if points is None:
+            if len(self._plans) >= 4:  # forget the oldest step
+                del self._plans[next(iter(self._plans))]
+            points = self._plans[(phase, k)] = []
+        tolerance = 1e-15 * (1.0 + abs(t))
+        for point in points:
+            if abs(point.t - t) <= tolerance:
+                return point
+        target, base_acceleration = self._task(phase, k, t)
+        point = _PlanPoint(t, *_joint_reference(self.chains[phase], target[0:2], target[2:4], target[4:6]),
+                           base_acceleration)
+        points.append(point)
+        if len(points) > 4:
+            del points[0]
+        return point
+
+    def _feedforward(self, phase: Phase, k: int, t: float, force: Vec2) -> list[float]:
+        """Muscle forces (N) of the plan alone (no feedback) at time t of step k under the
+        known force (N), kept with the plan point for the next call at the same force."""
+        point = self._plan(phase, k, t)
+        if point.force != force:
+            tip_force = force if phase is Phase.STANCE else (0.0, 0.0)
+            tau = _inverse_dynamics(self.chains[phase], point.pose, point.qd, point.qdd, tip_force,
+                                    point.base_acceleration)
+            d = self._distributors[phase]
+            point.force, point.forces = force, d.forces(d.muscle_torques(d.torques(tau)))
+        return point.forces
 
     def _command(self, leg: int, t: float, state: LegState) -> LegCommand:
         c = self.control
         k = step_index(self.gait, t)
-        phase = self.phase(leg, t)
-        F = np.asarray(self.known_force(t), dtype=float)
-        task = self._task(phase, k, t, F)
-        ch = task.chain
-        q_d, qd_d, qdd_d = joint_reference(ch, task.target.p, task.target.v, task.target.a)
-        idx = list(ch.joints)
-        q2, qd2 = state.q[idx], state.qd[idx]
-        qdd_cmd = qdd_d + c.kp * (q_d - q2) + c.kd * (qd_d - qd2)
-        tau2 = inverse_dynamics(ch, q2, qd2, qdd_cmd, task.force, task.base_acceleration)
-        dist = distribute(tau2, phase, self.params, c.distribution)
+        phase = Phase.STANCE if stance_leg(self.gait, k) == leg else Phase.SWING
+        fx, fz = self.known_force(t)
+        F = (float(fx), float(fz))
+        ch, d = self.chains[phase], self._distributors[phase]
+        plan = self._plan(phase, k, t)
+        q_d, qd_d, qdd_d, base_acceleration = plan.q, plan.qd, plan.qdd, plan.base_acceleration
+        tip_force = F if phase is Phase.STANCE else (0.0, 0.0)
+        q, qd = state.q.tolist(), state.qd.tolist()
+        j0, j1 = ch.joints
+        q2, qd2 = (q[j0], q[j1]), (qd[j0], qd[j1])
+        qdd_cmd = tuple(qdd_d[i] + c.kp * (q_d[i] - q2[i]) + c.kd * (qd_d[i] - qd2[i]) for i in (0, 1))
+        tau2 = _inverse_dynamics(ch, pose(ch, *q2), qd2, qdd_cmd, tip_force, base_acceleration)
+        generators = d.torques(tau2)
+        T = d.muscle_torques(generators)
+        forces = d.forces(T)
+        achieved = d.achieved(generators)
         # Rate of the force reference: central difference of the feedforward forces along
         # the plan of the same step, at the current known force.
         dt = c.rate_step
-        force_rate = (self._feedforward(phase, k, t + dt, F) - self._feedforward(phase, k, t - dt, F)) / (2 * dt)
-        x, xd = motor_reference(dist.forces, force_rate, self._M.T @ state.q, self._M.T @ state.qd, c.muscle)
-        tau = np.zeros(3)
-        tau[idx] = tau2
-        q_des, qd_des = full_angles(ch, q_d, qd_d)
-        return LegCommand(
-            phase, q_des, qd_des, tau, dist.muscle_torques, dist.forces, x, xd, self._report(dist)
+        ahead, behind = self._feedforward(phase, k, t + dt, F), self._feedforward(phase, k, t - dt, F)
+        # Motor references x = M^T q + total_stretch(f), xd = M^T qd + total_stretch'(f) fdot.
+        mp, limit = c.muscle, c.distribution.force_limit
+        x, xd, over_stretch = [], [], []
+        for name, f, f_ahead, f_behind, (m0, m1, m2) in zip(MUSCLES, forces, ahead, behind, self._arms):
+            s, total, compliance = _static(f, mp)
+            x.append(m0 * q[0] + m1 * q[1] + m2 * q[2] + total)
+            xd.append(m0 * qd[0] + m1 * qd[1] + m2 * qd[2] + compliance * ((f_ahead - f_behind) / (2 * dt)))
+            if s > mp.rest_length:
+                over_stretch.append(name)
+        report = Report(
+            push=tuple(n for n, f in zip(MUSCLES, forces) if f < -1e-9),
+            over_limit=tuple(n for n, f in zip(MUSCLES, forces) if f > limit * (1 + 1e-9)),
+            over_stretch=tuple(over_stretch),
+            torque_error=math.hypot(achieved[0] - tau2[0], achieved[1] - tau2[1]),
         )
-
-    def _report(self, dist: Distribution) -> Report:
-        f = dist.forces
-        lim = self.control.distribution.force_limit
-        names = np.array(MUSCLES)
-        return Report(
-            push=tuple(names[f < -1e-9]),
-            over_limit=tuple(names[f > lim * (1 + 1e-9)]),
-            over_stretch=tuple(names[spring_stretch(f, self.control.muscle) > self.control.muscle.rest_length]),
-            torque_error=dist.torque_error,
+        tau = [0.0, 0.0, 0.0]
+        tau[j0], tau[j1] = tau2
+        return LegCommand(
+            phase,
+            np.array(_full_angles(ch, *q_d)),
+            np.array(_full_angles(ch, *qd_d, total=0.0)),
+            np.array(tau),
+            np.array(T),
+            np.array(forces),
+            np.array(x),
+            np.array(xd),
+            report,
         )
 
     def __call__(self, t: float, legs: Sequence[LegState]) -> tuple[LegCommand, ...]:

@@ -13,13 +13,16 @@ The other generators carry only their pretension. Methods:
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import lsq_linear
 
 from .kinematics import JOINTS, Phase
-from .muscles import TORQUE_MAP, forces_from_torques
+from .muscles import TORQUE_MAP, _forces
 from .params import LegParameters
 
 GENERATORS = {Phase.STANCE: (3, 1, 4), Phase.SWING: (0, 1, 2)}
@@ -55,45 +58,103 @@ class Distribution:
     torque_error: float
 
 
-def _bounds(phase: Phase, r: float, dp: DistributionParameters) -> tuple[np.ndarray, np.ndarray]:
-    room = (dp.force_limit - np.array(dp.pretension + (0.0,))) * r
-    lb, ub = -room, room
-    lb[4] = 0.0  # e5 has no antagonist: T5 >= 0
-    g = list(GENERATORS[phase])
-    return lb[g], ub[g]
+class Distributor:
+    """The split of one phase's two joint torques over its three generators, with every
+    matrix that depends on the parameters alone computed once: the 2x3 torque map A
+    (rows JOINTS[phase], columns GENERATORS[phase]), its pseudo-inverse, the unit vector
+    n spanning its null space and the torque bounds. Every generator solution is
+    T = T_mn + n s with T_mn = pinv(A) tau orthogonal to n; `torques` works on floats."""
+
+    def __init__(self, phase: Phase, params: LegParameters, dp: DistributionParameters) -> None:
+        self.phase, self.method, self.r = phase, dp.method, params.r
+        self.generators = GENERATORS[phase]
+        A = TORQUE_MAP[np.ix_(list(JOINTS[phase]), list(self.generators))]
+        self.A = A
+        self.rows = tuple(tuple(row) for row in A.tolist())
+        self.pinv = tuple(tuple(row) for row in np.linalg.pinv(A).tolist())
+        self.null = tuple(np.linalg.svd(A)[2][-1].tolist())
+        room = [(dp.force_limit - p) * params.r for p in dp.pretension + (0.0,)]
+        lb, ub = [-x for x in room], room
+        lb[4] = 0.0  # e5 has no antagonist: T5 >= 0
+        self.lb = tuple(lb[g] for g in self.generators)
+        self.ub = tuple(ub[g] for g in self.generators)
+        self.pretension = tuple(float(p) for p in dp.pretension)
+
+    def minimum_norm(self, tau: tuple[float, float]) -> list[float]:
+        """T_mn = pinv(A) tau (N m), eq. (14) in swing."""
+        t1, t2 = tau
+        return [p1 * t1 + p2 * t2 for p1, p2 in self.pinv]
+
+    def torques(self, tau: tuple[float, float]) -> list[float]:
+        """The phase's three generator torques (N m) for joint torques tau (N m)."""
+        if self.method == "minimum_norm":
+            return self.minimum_norm(tau)
+        if self.method == "infinity_norm":
+            return self._infinity_norm(tau)
+        return self._qp(tau)
+
+    def _qp(self, tau: tuple[float, float]) -> list[float]:
+        # T_mn is orthogonal to n, so the bounded optimum is the feasible s closest to 0:
+        # intersect the intervals lb_i <= T_mn_i + n_i s <= ub_i. A generator whose bound
+        # limits s is set to that bound exactly (its active constraint), not to T_mn + n s.
+        t_mn = self.minimum_norm(tau)
+        lo, hi = -math.inf, math.inf
+        at_lo = at_hi = None  # (generator, bound) that sets lo, hi
+        for i, (ti, ni, l, u) in enumerate(zip(t_mn, self.null, self.lb, self.ub)):
+            if abs(ni) > 1e-12:
+                bound_a, bound_b = (l, u) if ni > 0 else (u, l)  # so that a <= b
+                a, b = (bound_a - ti) / ni, (bound_b - ti) / ni
+                if a > lo:
+                    lo, at_lo = a, (i, bound_a)
+                if b < hi:
+                    hi, at_hi = b, (i, bound_b)
+            elif not l <= ti <= u:
+                lo, hi = math.inf, -math.inf
+        if lo > hi:  # out of reach: least torque error within the bounds
+            return lsq_linear(self.A, np.array(tau), bounds=(self.lb, self.ub), method="bvls").x.tolist()
+        s = min(max(0.0, lo), hi)
+        t = [min(max(ti + ni * s, l), u) for ti, ni, l, u in zip(t_mn, self.null, self.lb, self.ub)]  # clip: rounding
+        for limit, active in ((lo, at_lo), (hi, at_hi)):
+            if s == limit and active is not None:
+                t[active[0]] = active[1]
+        return t
+
+    def _infinity_norm(self, tau: tuple[float, float]) -> list[float]:
+        # max_i |T_mn_i + n_i s| is convex piecewise linear in s; its minimum lies where two
+        # of the lines c_i + n_i s = +-(c_j + n_j s) cross, or at a zero of one of them.
+        c, n = self.minimum_norm(tau), self.null
+        cand = [-ci / ni for ci, ni in zip(c, n) if abs(ni) > 1e-12]
+        for i in range(len(c)):
+            for j in range(i + 1, len(c)):
+                for sign in (1.0, -1.0):
+                    den = n[i] - sign * n[j]
+                    if abs(den) > 1e-12:
+                        cand.append(-(c[i] - sign * c[j]) / den)
+        peak = [max(abs(ci + ni * s) for ci, ni in zip(c, n)) for s in cand]
+        s = cand[peak.index(min(peak))]  # the first minimum, as numpy's argmin
+        return [ci + ni * s for ci, ni in zip(c, n)]
+
+    def muscle_torques(self, t: Sequence[float]) -> list[float]:
+        """T1..T5 (N m) from the three generator torques t; the others are zero."""
+        T = [0.0] * 5
+        for g, ti in zip(self.generators, t):
+            T[g] = ti
+        return T
+
+    def achieved(self, t: Sequence[float]) -> tuple[float, float]:
+        """A t (N m): the joint torques the generator torques t deliver."""
+        (a1, a2, a3), (b1, b2, b3) = self.rows
+        return a1 * t[0] + a2 * t[1] + a3 * t[2], b1 * t[0] + b2 * t[1] + b3 * t[2]
+
+    def forces(self, T: Sequence[float]) -> list[float]:
+        """Muscle forces (N, MUSCLES order) of the muscle torques T1..T5 (N m)."""
+        return _forces(T, self.r, self.pretension)
 
 
-def _qp(A: np.ndarray, tau: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
-    # T = T_mn + n s with n spanning the null space; T_mn is orthogonal to n, so the
-    # bounded optimum is the feasible s closest to 0.
-    t_mn = np.linalg.pinv(A) @ tau
-    n = np.linalg.svd(A)[2][-1]
-    lo, hi = -np.inf, np.inf
-    for ti, ni, l, u in zip(t_mn, n, lb, ub):
-        if abs(ni) > 1e-12:
-            a, b = sorted(((l - ti) / ni, (u - ti) / ni))
-            lo, hi = max(lo, a), min(hi, b)
-        elif not l <= ti <= u:
-            lo, hi = np.inf, -np.inf
-    if lo <= hi:
-        return np.clip(t_mn + n * np.clip(0.0, lo, hi), lb, ub)  # clip: rounding only
-    return lsq_linear(A, tau, bounds=(lb, ub), method="bvls").x
-
-
-def _infinity_norm(A: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    # max_i |T_mn_i + n_i s| is convex piecewise linear in s; its minimum lies where two
-    # of the lines c_i + n_i s = +-(c_j + n_j s) cross, or at a zero of one of them.
-    c = np.linalg.pinv(A) @ tau
-    n = np.linalg.svd(A)[2][-1]
-    cand = [-ci / ni for ci, ni in zip(c, n) if abs(ni) > 1e-12]
-    for i in range(len(c)):
-        for j in range(i + 1, len(c)):
-            for sign in (1.0, -1.0):
-                den = n[i] - sign * n[j]
-                if abs(den) > 1e-12:
-                    cand.append(-(c[i] - sign * c[j]) / den)
-    peak = [np.max(np.abs(c + n * s)) for s in cand]
-    return c + n * cand[int(np.argmin(peak))]
+@lru_cache(maxsize=64)
+def distributor(phase: Phase, params: LegParameters, dp: DistributionParameters) -> Distributor:
+    """The (cached) `Distributor` of a phase."""
+    return Distributor(phase, params, dp)
 
 
 def distribute(
@@ -101,17 +162,10 @@ def distribute(
 ) -> Distribution:
     """Split the joint torques tau (N m) of the phase's active joints JOINTS[phase]
     (stance: (ankle, knee), swing: (hip, knee)) into muscle torques and forces."""
-    tau = np.asarray(tau, dtype=float)
-    g = list(GENERATORS[phase])
-    A = TORQUE_MAP[np.ix_(list(JOINTS[phase]), g)]
-    if dp.method == "minimum_norm":
-        t = np.linalg.pinv(A) @ tau
-    elif dp.method == "infinity_norm":
-        t = _infinity_norm(A, tau)
-    else:
-        t = _qp(A, tau, *_bounds(phase, params.r, dp))
-    T = np.zeros(5)
-    T[g] = t
-    achieved = A @ t
-    forces = forces_from_torques(T, params.r, np.asarray(dp.pretension, dtype=float))
-    return Distribution(T, forces, achieved, float(np.linalg.norm(achieved - tau)))
+    d = distributor(phase, params, dp)
+    tau = (float(tau[0]), float(tau[1]))
+    t = d.torques(tau)
+    T = d.muscle_torques(t)
+    achieved = d.achieved(t)
+    error = math.hypot(achieved[0] - tau[0], achieved[1] - tau[1])
+    return Distribution(np.array(T), np.array(d.forces(T)), np.array(achieved), error)

@@ -19,7 +19,8 @@ qa (absolute, of link A) and qb (of B relative to A) = signs * (two joint angles
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass, field, replace
 from enum import Enum
 
 import numpy as np
@@ -66,6 +67,11 @@ class Chain:
     proximal: Link
     distal: Link
     gravity: float
+    free_joint: int = field(init=False, repr=False, compare=False)
+    """The joint of q the phase does not integrate (it follows from the sum pi/2)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "free_joint", ({HIP, KNEE, ANKLE} - set(self.joints)).pop())
 
     def chain_angles(self, q2: np.ndarray) -> np.ndarray:
         """(qa, qb) (rad) from the chain's two joint angles q2 (rad)."""
@@ -115,55 +121,70 @@ class LegState:
 def full_angles(ch: Chain, q2: np.ndarray, qd2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """3-vectors (hip, knee, ankle) of angles (rad) and rates (rad/s) from the chain's two,
     using hip + knee + ankle = pi/2 (upright trunk, flat foot)."""
-    q, qd = np.zeros(3), np.zeros(3)
-    q[list(ch.joints)], qd[list(ch.joints)] = q2, qd2
-    free = ({HIP, KNEE, ANKLE} - set(ch.joints)).pop()
-    q[free] = np.pi / 2 - np.sum(q2)
-    qd[free] = -np.sum(qd2)
-    return q, qd
+    q, qd = _full_angles(ch, *q2), _full_angles(ch, *qd2, total=0.0)
+    return np.array(q), np.array(qd)
 
 
-def _u(a: float) -> np.ndarray:
-    return np.array([np.cos(a), np.sin(a)])
+def _full_angles(ch: Chain, a: float, b: float, total: float = np.pi / 2) -> list[float]:
+    """(hip, knee, ankle) from the chain's two joint values a, b (angles summing to
+    pi/2 with the free joint, or rates summing to 0)."""
+    out = [0.0, 0.0, 0.0]
+    out[ch.joints[0]], out[ch.joints[1]] = a, b
+    out[ch.free_joint] = total - (a + b)
+    return out
 
 
-def _w(a: float) -> np.ndarray:
-    return np.array([-np.sin(a), np.cos(a)])
+# -- float kernels ----------------------------------------------------------------------
+# The controller and the simulator run these once per communication step (or RK4 stage)
+# on plain floats; the numpy functions below are thin wrappers of the same kernels.
+# A pose is the tuple (cos qa, sin qa, cos(qa+qb), sin(qa+qb), cos qb, sin qb) of the
+# chain angles (qa, qb) at the chain's two joint angles (a, b).
+
+Pose = tuple[float, float, float, float, float, float]
 
 
-def knee_position(ch: Chain, q2: np.ndarray) -> np.ndarray:
-    """Knee position relative to the chain's base (m)."""
-    qa, _ = ch.chain_angles(q2)
-    return ch.proximal.length * _u(qa)
+def pose(ch: Chain, a: float, b: float) -> Pose:
+    """Trigonometric pose (see above) at joint angles a, b (rad)."""
+    qa = ch.signs[0] * a + ch.offsets[0]
+    qb = ch.signs[1] * b + ch.offsets[1]
+    qab = qa + qb
+    return (math.cos(qa), math.sin(qa), math.cos(qab), math.sin(qab), math.cos(qb), math.sin(qb))
 
 
-def tip_position(ch: Chain, q2: np.ndarray) -> np.ndarray:
-    """Chain tip relative to its base (m): hip above the ankle in stance (eq. 5), ankle
-    below the hip in swing."""
-    qa, qb = ch.chain_angles(q2)
-    return ch.proximal.length * _u(qa) + ch.distal.length * _u(qa + qb)
-
-
-def jacobian(ch: Chain, q2: np.ndarray) -> np.ndarray:
-    """d tip / d q2 (m/rad), 2x2; eq. (6) in stance, columns (theta3, theta2)."""
-    qa, qb = ch.chain_angles(q2)
-    wa, wab = ch.proximal.length * _w(qa), ch.distal.length * _w(qa + qb)
-    return np.column_stack([wa + wab, wab]) * np.asarray(ch.signs)
-
-
-def jacobian_dot_qdot(ch: Chain, q2: np.ndarray, qd2: np.ndarray) -> np.ndarray:
-    """dJ/dt qd (m/s^2): tip acceleration at zero joint acceleration."""
-    qa, qb = ch.chain_angles(q2)
-    wa, wb = np.asarray(ch.signs) * qd2
-    return -(ch.proximal.length * _u(qa) * wa**2 + ch.distal.length * _u(qa + qb) * (wa + wb) ** 2)
-
-
-def inverse_kinematics(ch: Chain, target: np.ndarray) -> np.ndarray:
-    """The chain's two joint angles (rad) putting the tip at `target` (m, relative to the
-    base), knee flexed (theta2 >= 0). Raises UnreachableError outside the annulus."""
+def _tip(ch: Chain, ps: Pose) -> tuple[float, float]:
+    """Tip position (m) relative to the base, eq. (5) in stance."""
+    ca, sa, cab, sab = ps[:4]
     la, lb = ch.proximal.length, ch.distal.length
-    x, z = target
-    d = float(np.hypot(x, z))
+    return la * ca + lb * cab, la * sa + lb * sab
+
+
+def _jacobian(ch: Chain, ps: Pose) -> tuple[float, float, float, float]:
+    """d tip / d (a, b) (m/rad) as (J11, J12, J21, J22), eq. (6) in stance."""
+    ca, sa, cab, sab = ps[:4]
+    la, lb = ch.proximal.length, ch.distal.length
+    s0, s1 = ch.signs
+    return (s0 * (-la * sa - lb * sab), s1 * (-lb * sab), s0 * (la * ca + lb * cab), s1 * (lb * cab))
+
+
+def _jacobian_dot_qdot(ch: Chain, ps: Pose, ad: float, bd: float) -> tuple[float, float]:
+    """dJ/dt qd (m/s^2) at joint rates (ad, bd) (rad/s)."""
+    ca, sa, cab, sab = ps[:4]
+    wa, wab = ch.signs[0] * ad, ch.signs[0] * ad + ch.signs[1] * bd
+    ka, kab = ch.proximal.length * wa * wa, ch.distal.length * wab * wab
+    return -(ka * ca + kab * cab), -(ka * sa + kab * sab)
+
+
+def solve2(m: tuple[float, float, float, float], x: float, z: float) -> tuple[float, float]:
+    """Solution of the 2x2 system [[m11, m12], [m21, m22]] u = (x, z) (Cramer's rule)."""
+    m11, m12, m21, m22 = m
+    det = m11 * m22 - m12 * m21
+    return (m22 * x - m12 * z) / det, (m11 * z - m21 * x) / det
+
+
+def _inverse_kinematics(ch: Chain, x: float, z: float) -> tuple[float, float]:
+    """Joint angles (rad) putting the tip at (x, z) (m), knee flexed; see `inverse_kinematics`."""
+    la, lb = ch.proximal.length, ch.distal.length
+    d = math.hypot(x, z)
     lo, hi = abs(la - lb), la + lb
     if not lo - 1e-12 <= d <= hi + 1e-12:
         raise UnreachableError(
@@ -171,19 +192,60 @@ def inverse_kinematics(ch: Chain, target: np.ndarray) -> np.ndarray:
             f"{'ankle' if ch.phase is Phase.STANCE else 'hip'}, outside the reach "
             f"[{lo:.4f}, {hi:.4f}] m"
         )
-    c = np.clip((d * d - la * la - lb * lb) / (2 * la * lb), -1.0, 1.0)
-    qb = ch.signs[1] * np.arccos(c)  # knee flexion theta2 >= 0 in both phases
-    qa = np.arctan2(z, x) - np.arctan2(lb * np.sin(qb), la + lb * np.cos(qb))
-    return ch.joint_angles(np.array([qa, qb]))
+    c = min(max((d * d - la * la - lb * lb) / (2 * la * lb), -1.0), 1.0)
+    qb = ch.signs[1] * math.acos(c)  # knee flexion theta2 >= 0 in both phases
+    qa = math.atan2(z, x) - math.atan2(lb * math.sin(qb), la + lb * math.cos(qb))
+    return ch.signs[0] * (qa - ch.offsets[0]), ch.signs[1] * (qb - ch.offsets[1])
+
+
+def _joint_reference(ch: Chain, p, v, acc):
+    """Floats version of `joint_reference` for p, v, acc given as (x, z) pairs: returns
+    (q, qd, qdd) as (a, b) pairs and the pose at q, for the dynamics that follow."""
+    q = _inverse_kinematics(ch, *p)
+    ps = pose(ch, *q)
+    J = _jacobian(ch, ps)
+    qd = solve2(J, *v)
+    hx, hz = _jacobian_dot_qdot(ch, ps, *qd)
+    qdd = solve2(J, acc[0] - hx, acc[1] - hz)
+    return q, qd, qdd, ps
+
+
+# -- numpy interface ------------------------------------------------------------------------
+
+
+def knee_position(ch: Chain, q2: np.ndarray) -> np.ndarray:
+    """Knee position relative to the chain's base (m)."""
+    ca, sa = pose(ch, *q2)[:2]
+    return ch.proximal.length * np.array([ca, sa])
+
+
+def tip_position(ch: Chain, q2: np.ndarray) -> np.ndarray:
+    """Chain tip relative to its base (m): hip above the ankle in stance (eq. 5), ankle
+    below the hip in swing."""
+    return np.array(_tip(ch, pose(ch, *q2)))
+
+
+def jacobian(ch: Chain, q2: np.ndarray) -> np.ndarray:
+    """d tip / d q2 (m/rad), 2x2; eq. (6) in stance, columns (theta3, theta2)."""
+    return np.array(_jacobian(ch, pose(ch, *q2))).reshape(2, 2)
+
+
+def jacobian_dot_qdot(ch: Chain, q2: np.ndarray, qd2: np.ndarray) -> np.ndarray:
+    """dJ/dt qd (m/s^2): tip acceleration at zero joint acceleration."""
+    return np.array(_jacobian_dot_qdot(ch, pose(ch, *q2), *qd2))
+
+
+def inverse_kinematics(ch: Chain, target: np.ndarray) -> np.ndarray:
+    """The chain's two joint angles (rad) putting the tip at `target` (m, relative to the
+    base), knee flexed (theta2 >= 0). Raises UnreachableError outside the annulus."""
+    return np.array(_inverse_kinematics(ch, *target))
 
 
 def joint_reference(
     ch: Chain, p: np.ndarray, v: np.ndarray, a: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Joint angles (rad), rates (rad/s), accelerations (rad/s^2) for a tip path with
-    position p (m), velocity v (m/s), acceleration a (m/s^2), relative to the base."""
-    q = inverse_kinematics(ch, p)
-    J = jacobian(ch, q)
-    qd = np.linalg.solve(J, v)
-    qdd = np.linalg.solve(J, a - jacobian_dot_qdot(ch, q, qd))
-    return q, qd, qdd
+    position p (m), velocity v (m/s), acceleration a (m/s^2), relative to the base:
+    q by inverse kinematics, qd = J^-1 v, qdd = J^-1 (a - Jdot qd)."""
+    q, qd, qdd, _ = _joint_reference(ch, p, v, a)
+    return np.array(q), np.array(qd), np.array(qdd)

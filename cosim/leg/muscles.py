@@ -10,6 +10,7 @@ slackens when the joint turns that way, and sum(f * xdot_joint) = tau . qdot.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,10 +45,15 @@ def moment_arms(r: float) -> np.ndarray:
 def forces_from_torques(T: np.ndarray, r: float, pretension: np.ndarray) -> np.ndarray:
     """Muscle forces (N) realising muscle torques T (N m): each pair's slack side carries
     its pretension (N, 4 pairs), the other side pretension + |T|/r; e5 = T5 / r."""
-    f = np.empty(9)
-    f[0:8:2] = pretension + np.maximum(T[:4], 0) / r
-    f[1:8:2] = pretension + np.maximum(-T[:4], 0) / r
-    f[8] = T[4] / r
+    return np.array(_forces([float(x) for x in T], r, [float(x) for x in pretension]))
+
+
+def _forces(T: Sequence[float], r: float, pretension: Sequence[float]) -> list[float]:
+    """Floats kernel of `forces_from_torques`, MUSCLES order."""
+    f = []
+    for Ti, p in zip(T[:4], pretension):
+        f += (p + max(Ti, 0.0) / r, p + max(-Ti, 0.0) / r)
+    f.append(T[4] / r)
     return f
 
 
@@ -67,30 +73,49 @@ class MuscleParameters:
             raise ValueError(f"invalid MuscleParameters {self}")
 
 
-def spring_stretch(force: np.ndarray, mp: MuscleParameters) -> np.ndarray:
+def _spring_stretch(force: float, mp: MuscleParameters) -> float:
     """Spring stretch s >= 0 (m) with K s + K3 s^3 = max(f, 0) (N). Newton from f/K,
-    which lies above the root of this convex function, so it decreases monotonically."""
-    f = np.maximum(np.asarray(force, dtype=float), 0.0)
+    which lies above the root of this convex function, so it decreases monotonically
+    (and f/K is the root itself when K3 = 0)."""
+    f = max(force, 0.0)
     s = f / mp.K
+    if mp.K3 == 0.0:
+        return s
     for _ in range(50):
         step = (mp.K * s + mp.K3 * s**3 - f) / (mp.K + 3 * mp.K3 * s**2)
-        s = s - step
-        if np.all(np.abs(step) <= 1e-15 + 1e-13 * s):
+        s -= step
+        if abs(step) <= 1e-15 + 1e-13 * s:
             break
     return s
 
 
+def _static(force: float, mp: MuscleParameters) -> tuple[float, float, float]:
+    """(spring stretch s (m), total stretch s + f / K_tendon (m), compliance
+    d total / df (m/N)) at force f (N); a push (f < 0) is slack: (0, 0, 0)."""
+    s = _spring_stretch(force, mp)
+    if force < 0:
+        return s, s, 0.0
+    return s, s + force / mp.K_tendon, 1.0 / (mp.K + 3 * mp.K3 * s**2) + 1.0 / mp.K_tendon
+
+
+def _map(force, mp: MuscleParameters, which: int) -> np.ndarray:
+    f = np.asarray(force, dtype=float)
+    return np.array([_static(x, mp)[which] for x in f.ravel().tolist()]).reshape(f.shape)
+
+
+def spring_stretch(force: np.ndarray, mp: MuscleParameters) -> np.ndarray:
+    """Spring stretch s >= 0 (m) with K s + K3 s^3 = max(f, 0) (N), elementwise."""
+    return _map(force, mp, 0)
+
+
 def total_stretch(force: np.ndarray, mp: MuscleParameters) -> np.ndarray:
     """Static cable stretch x_motor - x_joint (m) at force f (N): s(f) + f / K_tendon."""
-    f = np.maximum(np.asarray(force, dtype=float), 0.0)
-    return spring_stretch(f, mp) + f / mp.K_tendon
+    return _map(force, mp, 1)
 
 
 def stretch_compliance(force: np.ndarray, mp: MuscleParameters) -> np.ndarray:
     """d total_stretch / df (m/N): 1 / (K + 3 K3 s^2) + 1 / K_tendon (0 where f < 0)."""
-    s = spring_stretch(force, mp)
-    c = 1.0 / (mp.K + 3 * mp.K3 * s**2) + 1.0 / mp.K_tendon
-    return np.where(np.asarray(force) >= 0, c, 0.0)
+    return _map(force, mp, 2)
 
 
 def motor_reference(

@@ -11,6 +11,7 @@ zero at lift-off and touchdown. The single stance leg of the paper is step 0 alo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,7 +61,7 @@ class PathPoint:
 
 def step_index(gait: GaitParameters, t: float) -> int:
     """Index of the step running at time t (s); a step owns its start instant."""
-    return int(np.clip(np.floor(t / gait.step_period + 1e-9), 0, gait.n_steps - 1))
+    return min(max(math.floor(t / gait.step_period + 1e-9), 0), gait.n_steps - 1)
 
 
 def stance_leg(gait: GaitParameters, k: int) -> int:
@@ -74,36 +75,58 @@ def foothold(gait: GaitParameters, k: int) -> np.ndarray:
     return np.array([k * gait.step_length, 0.0])
 
 
-def hip(gait: GaitParameters, t: float) -> PathPoint:
-    """Planned hip path (world frame)."""
+# Float kernels: a path point as the tuple (x, z, vx, vz, ax, az) (m, m/s, m/s^2).
+Point = tuple[float, float, float, float, float, float]
+
+
+def _hip(gait: GaitParameters, t: float) -> Point:
     v = gait.speed
-    return PathPoint(
-        np.array([-gait.step_length / 2 + v * t, gait.hip_height]), np.array([v, 0.0]), np.zeros(2)
-    )
+    return (-gait.step_length / 2 + v * t, gait.hip_height, v, 0.0, 0.0, 0.0)
+
+
+def _swing_foot(gait: GaitParameters, k: int, t: float) -> Point:
+    T = gait.step_period
+    s = t / T - k
+    # minimum-jerk progress and a bump 64 s^3 (1-s)^3 (peak 1 at s = 1/2), and their
+    # derivatives d/ds, d2/ds2; divided by T, T^2 for d/dt
+    prog = (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3)
+    u = s * (1 - s)
+    bump = (64 * u**3, 64 * (3 * u**2 * (1 - 2 * s)), 64 * (6 * u * (1 - 2 * s) ** 2 - 6 * u**2))
+    x0 = (k - 1) * gait.step_length  # foothold k - 1
+    L2, c, T2 = 2 * gait.step_length, gait.clearance, T**2
+    return (x0 + L2 * prog[0], c * bump[0], L2 * prog[1] / T, c * bump[1] / T, L2 * prog[2] / T2, c * bump[2] / T2)
+
+
+def _stance_target(gait: GaitParameters, k: int, t: float) -> Point:
+    x, z, vx, vz, ax, az = _hip(gait, t)
+    return (x - k * gait.step_length, z, vx, vz, ax, az)
+
+
+def _swing_target(gait: GaitParameters, k: int, t: float) -> Point:
+    f, h = _swing_foot(gait, k, t), _hip(gait, t)
+    return tuple(fi - hi for fi, hi in zip(f, h))
+
+
+def _path_point(point: Point) -> PathPoint:
+    x, z, vx, vz, ax, az = point
+    return PathPoint(np.array([x, z]), np.array([vx, vz]), np.array([ax, az]))
+
+
+def hip(gait: GaitParameters, t: float) -> PathPoint:
+    """Planned hip path (world frame): height H, constant velocity L / T."""
+    return _path_point(_hip(gait, t))
 
 
 def swing_foot(gait: GaitParameters, k: int, t: float) -> PathPoint:
     """Planned foot path of the swing leg during step k (world frame)."""
-    T = gait.step_period
-    s = t / T - k
-    # minimum-jerk progress and a bump 64 s^3 (1-s)^3 (peak 1 at s = 1/2), and derivatives
-    prog = np.array([10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4,
-                     60 * s - 180 * s**2 + 120 * s**3])
-    u = s * (1 - s)
-    bump = 64 * np.array([u**3, 3 * u**2 * (1 - 2 * s), 6 * u * (1 - 2 * s) ** 2 - 6 * u**2])
-    scale = np.array([1.0, 1.0 / T, 1.0 / T**2])  # d/ds -> d/dt
-    x = 2 * gait.step_length * prog * scale
-    x[0] += foothold(gait, k - 1)[0]
-    z = gait.clearance * bump * scale
-    return PathPoint(np.array([x[0], z[0]]), np.array([x[1], z[1]]), np.array([x[2], z[2]]))
+    return _path_point(_swing_foot(gait, k, t))
 
 
 def stance_target(gait: GaitParameters, k: int, t: float) -> PathPoint:
     """Planned hip path relative to the stance foot of step k."""
-    h = hip(gait, t)
-    return PathPoint(h.p - foothold(gait, k), h.v, h.a)
+    return _path_point(_stance_target(gait, k, t))
 
 
 def swing_target(gait: GaitParameters, k: int, t: float) -> PathPoint:
     """Planned swing-foot path of step k relative to the hip."""
-    return swing_foot(gait, k, t) - hip(gait, t)
+    return _path_point(_swing_target(gait, k, t))
