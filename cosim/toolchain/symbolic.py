@@ -66,6 +66,7 @@ class ModelNumerics:
     init: ca.Function
     algebraic: ca.Function
     stage: ca.Function
+    stage_residual: ca.Function
     outputs: ca.Function
     derivatives: ca.Function | None  # (x, u, p, t) -> (xdot, z); None if not affine (see discretize)
 
@@ -219,6 +220,7 @@ def discretize(model: FlatModel) -> ModelNumerics:
         G.append(residual_fn(K[i], X, Z[i], symbols.u, symbols.p, t0 + RADAU_C[i] * h))
     G = ca.vertcat(*G)
     stage = ca.Function("model_stage", [W, x0, symbols.u, symbols.p, t0, h], [G, ca.densify(ca.jacobian(G, W))])
+    stage_residual = ca.Function("model_stage_residual", [W, x0, symbols.u, symbols.p, t0, h], [G])
 
     # outputs: every algebraic
     z_all = ca.vertcat(*[substituted(resolved[i]) if i in resolved else symbols.z[i] for i in range(len(symbols.algebraics))]) \
@@ -246,6 +248,6 @@ def discretize(model: FlatModel) -> ModelNumerics:
         model=model, states=tuple(symbols.states), algebraics=tuple(symbols.algebraics),
         inputs=tuple(symbols.inputs), parameters=tuple(symbols.parameters), implicit=tuple(implicit),
         free_states=free, residual_origins=tuple(eq.origin for eq, _ in residual_pairs),
-        feedthrough=feedthrough, init=init, algebraic=algebraic, stage=stage, outputs=outputs,
+        feedthrough=feedthrough, init=init, algebraic=algebraic, stage=stage, stage_residual=stage_residual, outputs=outputs,
         derivatives=derivatives,
     )

@@ -21,7 +21,7 @@
 #define NEWTON_TOLERANCE_FRACTION 1e-3 /* Newton stops at this fraction of the step tolerance */
 #define MAX_SUBSTEPS 1000000
 
-static const double SOLVER_DEFAULTS[N_SOLVER_SETTINGS] = {1e-8, 1e-10, 0.0};
+static const double SOLVER_DEFAULTS[N_SOLVER_SETTINGS] = {1e-6, 1e-10, 0.0};
 
 /* ---- layout of the values array (see model.h) ---- */
 static int off_z(void) { return MODEL.n_x; }
@@ -132,23 +132,26 @@ typedef struct {
     double failed_time;
 } NewtonDiagnostic;
 
-/* Solves the stage equations of one step of size h from x0 at t0, starting from the guess in
- * W (every stage K = xdot_guess, Zr = zr_guess when init_guess is set). Returns 0 on success. */
+/* Solves the stage equations of one step of size h from x0 at t0 by simplified Newton: the
+ * Jacobian is factorised once and refreshed only when the iteration contracts slowly.
+ * W holds the initial guess and receives the solution. Returns 0 on success. */
 static int radau_step(Instance *inst, const double *x0, double t0, double h, double *W, NewtonDiagnostic *diag) {
     const int n = n_unknowns(), nx = MODEL.n_x, s = MODEL.n_stages, nk = s * nx;
     const double *values = inst->state.values;
     const double rtol = values[MODEL.n_values + SOLVER_RTOL], atol = values[MODEL.n_values + SOLVER_ATOL];
     const double *args[6];
     double *results[2];
-    int it, i;
+    double previous = 0.0;
+    int it, i, refresh = 1;
     args[0] = W; args[1] = x0; args[2] = values + off_u(); args[3] = values + off_p();
     args[4] = &t0; args[5] = &h;
     results[0] = inst->G; results[1] = inst->JG;
     for (it = 0; it < NEWTON_MAX_ITERATIONS; it++) {
-        int converged = 1;
-        if (call(inst, &MODEL.stage, args, 6, results, 2) != 0) break;
+        double norm = 0.0;
+        if (call(inst, refresh ? &MODEL.stage : &MODEL.stage_residual, args, 6, results, refresh ? 2 : 1) != 0) break;
         diag->failed_row = largest_entry(inst->G, n);
-        if (!isfinite(inst->G[diag->failed_row]) || lu_factor(inst->JG, n, inst->pivots) != 0) break;
+        if (!isfinite(inst->G[diag->failed_row])) break;
+        if (refresh && lu_factor(inst->JG, n, inst->pivots) != 0) break;
         for (i = 0; i < n; i++) inst->W_trial[i] = -inst->G[i];
         lu_solve(inst->JG, n, inst->pivots, inst->W_trial);
         for (i = 0; i < n; i++) {
@@ -160,9 +163,12 @@ static int radau_step(Instance *inst, const double *x0, double t0, double h, dou
             } else {
                 scale = atol + rtol * fabs(W[i]);
             }
-            if (!(fabs(delta) <= NEWTON_TOLERANCE_FRACTION * scale)) converged = 0;
+            if (!(fabs(delta) / scale <= norm)) norm = fabs(delta) / scale; /* NaN propagates */
         }
-        if (converged) return 0;
+        if (norm <= NEWTON_TOLERANCE_FRACTION) return 0;
+        if (!isfinite(norm)) break;
+        refresh = it > 0 && norm > 0.5 * previous; /* contracting slowly: a fresh Jacobian */
+        previous = norm;
     }
     diag->failed_time = t0;
     return -1;
@@ -247,6 +253,7 @@ Instance *instance_new(const char *name, LogFn log, void *log_env, int logging_o
     inst->logging_on = logging_on;
     work_size(&MODEL.init, &sz_arg, &sz_res, &sz_iw, &sz_w);
     work_size(&MODEL.stage, &sz_arg, &sz_res, &sz_iw, &sz_w);
+    work_size(&MODEL.stage_residual, &sz_arg, &sz_res, &sz_iw, &sz_w);
     work_size(&MODEL.outputs, &sz_arg, &sz_res, &sz_iw, &sz_w);
     work_size(&MODEL.algebraic, &sz_arg, &sz_res, &sz_iw, &sz_w);
     inst->state.values = calloc((size_t)instance_n_values(), sizeof(double));

@@ -42,6 +42,8 @@ typedef struct {
     GeneratedFunction algebraic;
     /* stage(W, x0, u, p, t0, h) -> (G, dG/dW), dense */
     GeneratedFunction stage;
+    /* stage_residual(W, x0, u, p, t0, h) -> G alone, for simplified Newton iterations */
+    GeneratedFunction stage_residual;
     /* outputs(xdot, x, zr, u, p, t) -> z: every algebraic, explicit ones evaluated */
     GeneratedFunction outputs;
     /* Radau IIA weights: x1 = x0 + h * sum_j b_j K_j (stiffly accurate: b = last row of A). */
