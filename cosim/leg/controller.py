@@ -170,7 +170,9 @@ class Controller:
         q, qd = state.q.tolist(), state.qd.tolist()
         j0, j1 = ch.joints
         q2, qd2 = (q[j0], q[j1]), (qd[j0], qd[j1])
-        qdd_cmd = tuple(qdd_d[i] + c.kp * (q_d[i] - q2[i]) + c.kd * (qd_d[i] - qd2[i]) for i in (0, 1))
+        kp, kd = c.kp, c.kd
+        qdd_cmd = (qdd_d[0] + kp * (q_d[0] - q2[0]) + kd * (qd_d[0] - qd2[0]),
+                   qdd_d[1] + kp * (q_d[1] - q2[1]) + kd * (qd_d[1] - qd2[1]))
         tau2 = _inverse_dynamics(ch, pose(ch, *q2), qd2, qdd_cmd, tip_force, base_acceleration)
         generators = d.torques(tau2)
         T = d.muscle_torques(generators)
@@ -182,16 +184,20 @@ class Controller:
         ahead, behind = self._feedforward(phase, k, t + dt, F), self._feedforward(phase, k, t - dt, F)
         # Motor references x = M^T q + total_stretch(f), xd = M^T qd + total_stretch'(f) fdot.
         mp, limit = c.muscle, c.distribution.force_limit
+        q0, q1, q2_ = q
+        qd0, qd1, qd2_ = qd
+        two_dt = 2 * dt
         x, xd, over_stretch = [], [], []
         for name, f, f_ahead, f_behind, (m0, m1, m2) in zip(MUSCLES, forces, ahead, behind, self._arms):
             s, total, compliance = _static(f, mp)
-            x.append(m0 * q[0] + m1 * q[1] + m2 * q[2] + total)
-            xd.append(m0 * qd[0] + m1 * qd[1] + m2 * qd[2] + compliance * ((f_ahead - f_behind) / (2 * dt)))
+            x.append(m0 * q0 + m1 * q1 + m2 * q2_ + total)
+            xd.append(m0 * qd0 + m1 * qd1 + m2 * qd2_ + compliance * ((f_ahead - f_behind) / two_dt))
             if s > mp.rest_length:
                 over_stretch.append(name)
         report = Report(
-            push=tuple(n for n, f in zip(MUSCLES, forces) if f < -1e-9),
-            over_limit=tuple(n for n, f in zip(MUSCLES, forces) if f > limit * (1 + 1e-9)),
+            push=tuple(n for n, f in zip(MUSCLES, forces) if f < -1e-9) if min(forces) < -1e-9 else (),
+            over_limit=tuple(n for n, f in zip(MUSCLES, forces) if f > limit * (1 + 1e-9))
+            if max(forces) > limit * (1 + 1e-9) else (),
             over_stretch=tuple(over_stretch),
             torque_error=math.hypot(achieved[0] - tau2[0], achieved[1] - tau2[1]),
         )

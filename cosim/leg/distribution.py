@@ -130,7 +130,8 @@ class Distributor:
                     den = n[i] - sign * n[j]
                     if abs(den) > 1e-12:
                         cand.append(-(c[i] - sign * c[j]) / den)
-        peak = [max(abs(ci + ni * s) for ci, ni in zip(c, n)) for s in cand]
+        (c0, c1, c2), (n0, n1, n2) = c, n  # three generators
+        peak = [max(abs(c0 + n0 * s), abs(c1 + n1 * s), abs(c2 + n2 * s)) for s in cand]
         s = cand[peak.index(min(peak))]  # the first minimum, as numpy's argmin
         return [ci + ni * s for ci, ni in zip(c, n)]
 

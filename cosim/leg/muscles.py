@@ -52,7 +52,7 @@ def _forces(T: Sequence[float], r: float, pretension: Sequence[float]) -> list[f
     """Floats kernel of `forces_from_torques`, MUSCLES order."""
     f = []
     for Ti, p in zip(T[:4], pretension):
-        f += (p + max(Ti, 0.0) / r, p + max(-Ti, 0.0) / r)
+        f += (p + Ti / r, p) if Ti > 0 else (p, p - Ti / r)
     f.append(T[4] / r)
     return f
 

@@ -17,15 +17,18 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .dynamics import forward_dynamics
+from .dynamics import _forward_dynamics
 from .kinematics import (
     LegState,
     Phase,
+    _full_angles,
+    _jacobian,
+    _jacobian_dot_qdot,
     chains,
     full_angles,
     inverse_kinematics,
     jacobian,
-    jacobian_dot_qdot,
+    pose,
     tip_position,
 )
 from .muscles import moment_arms
@@ -83,11 +86,15 @@ class Simulator:
     @property
     def legs(self) -> tuple[LegState, ...]:
         """Current state of each leg (leg order, not phase order)."""
-        y = self.y
-        states = {self.stance: LegState(*full_angles(self.chains[Phase.STANCE], y[0:2], y[2:4]))}
+        y = self.y.tolist()
+        states = {self.stance: self._state(Phase.STANCE, y[0:4])}
         if self.n_legs == 2:
-            states[1 - self.stance] = LegState(*full_angles(self.chains[Phase.SWING], y[4:6], y[6:8]))
+            states[1 - self.stance] = self._state(Phase.SWING, y[4:8])
         return tuple(states[j] for j in range(self.n_legs))
+
+    def _state(self, phase: Phase, y: list[float]) -> LegState:
+        ch = self.chains[phase]
+        return LegState(np.array(_full_angles(ch, y[0], y[1])), np.array(_full_angles(ch, y[2], y[3], total=0.0)))
 
     @property
     def hip(self) -> tuple[np.ndarray, np.ndarray]:
@@ -108,26 +115,41 @@ class Simulator:
     def derivative(self, y: np.ndarray, forces: np.ndarray, force: np.ndarray) -> np.ndarray:
         """dy/dt of the leg state y (the layout of `self.y`) under muscle forces (N, shape
         (legs, 9)) and an external hip force (N), for the current stance leg."""
+        torques = self._joint_torques(forces)
+        return np.array(self._rates(np.asarray(y, dtype=float).tolist(), torques, (float(force[0]), float(force[1]))))
+
+    def _joint_torques(self, forces: np.ndarray) -> tuple[tuple[float, float], ...]:
+        """Torques (N m) on the driven joints of the stance and (legs=2) the swing chain,
+        tau = M f, from muscle forces (N, shape (legs, 9))."""
+        tau = (self._M @ np.asarray(forces, dtype=float).reshape(self.n_legs, 9).T).T.tolist()
+        legs = (self.stance, 1 - self.stance)[: self.n_legs]
+        return tuple((tau[j][ch.joints[0]], tau[j][ch.joints[1]])
+                     for j, ch in zip(legs, (self.chains[Phase.STANCE], self.chains[Phase.SWING])))
+
+    def _rates(self, y: list[float], torques: tuple[tuple[float, float], ...], force: tuple[float, float]) -> list[float]:
+        """Floats kernel of `derivative` with the joint torques of `_joint_torques`."""
         st = self.chains[Phase.STANCE]
-        tau = self._M @ forces[self.stance]
-        qdd = forward_dynamics(st, y[0:2], y[2:4], tau[list(st.joints)], force)
+        ps = pose(st, y[0], y[1])
+        qd = (y[2], y[3])
+        qdd = _forward_dynamics(st, ps, qd, torques[0], force, (0.0, 0.0))
         if self.n_legs == 1:
-            return np.r_[y[2:4], qdd]
-        a_hip = jacobian(st, y[0:2]) @ qdd + jacobian_dot_qdot(st, y[0:2], y[2:4])
+            return [y[2], y[3], qdd[0], qdd[1]]
+        j11, j12, j21, j22 = _jacobian(st, ps)
+        hx, hz = _jacobian_dot_qdot(st, ps, *qd)
+        a_hip = (j11 * qdd[0] + j12 * qdd[1] + hx, j21 * qdd[0] + j22 * qdd[1] + hz)
         sw = self.chains[Phase.SWING]
-        tau_sw = (self._M @ forces[1 - self.stance])[list(sw.joints)]
-        qdd_sw = forward_dynamics(sw, y[4:6], y[6:8], tau_sw, base_acceleration=a_hip)
-        return np.r_[y[2:4], qdd, y[6:8], qdd_sw]
+        qdd_sw = _forward_dynamics(sw, pose(sw, y[4], y[5]), (y[6], y[7]), torques[1], (0.0, 0.0), a_hip)
+        return [y[2], y[3], qdd[0], qdd[1], y[6], y[7], qdd_sw[0], qdd_sw[1]]
 
     def step(self, forces: np.ndarray, h: float, external_force=(0.0, 0.0)) -> tuple[LegState, ...]:
         """Advance by h (s) under muscle forces (N, shape (legs, 9), MUSCLES order) and an
         external force on the hip (N, world frame), both held over the step. Returns the
         new leg states."""
-        forces = np.asarray(forces, dtype=float).reshape(self.n_legs, 9)
-        F = np.asarray(external_force, dtype=float)
+        torques = self._joint_torques(forces)
+        F = (float(external_force[0]), float(external_force[1]))
         y = self.y
         for _ in range(self.substeps):
-            y = rk4_step(lambda x: self.derivative(x, forces, F), y, h / self.substeps)
+            y = rk4_step(lambda x: np.array(self._rates(x.tolist(), torques, F)), y, h / self.substeps)
         self.y = y
         self.time += h
         if self.n_legs == 2 and step_index(self.gait, self.time) != self.step_index:

@@ -89,7 +89,7 @@ def distribute(tau, phase, dp):
     lb, ub = np.r_[-room[:4], 0.0][g], room[g]
     if dp.method == "minimum_norm":
         t = t_mn
-    elif dp.method == "infinity_norm":  # min max |T|: a fine search, then the exact vertex
+    elif dp.method == "infinity_norm":  # min max |T|: the best vertex of the piecewise-linear peak
         cand = [(-(t_mn[i] - sg * t_mn[j]) / (n[i] - sg * n[j])) for i in range(3) for j in range(i + 1, 3)
                 for sg in (1, -1) if abs(n[i] - sg * n[j]) > 1e-12] + list(-t_mn / n)
         t = t_mn + n * min(cand, key=lambda s: np.max(np.abs(t_mn + n * s)))
@@ -140,7 +140,7 @@ def reference_command(ctl, leg, t, state):
     M = moment_arms(P.r)
     x = M.T @ state.q + s + fp / mp.K_tendon
     xd = M.T @ state.qd + np.where(f >= 0, 1 / (mp.K + 3 * mp.K3 * s**2) + 1 / mp.K_tendon, 0) * rate
-    return phase, T, f, x, xd, tau, np.array([s for s in s]), idx
+    return phase, T, f, x, xd, tau, idx
 
 
 @pytest.mark.parametrize("method", ["qp", "minimum_norm", "infinity_norm"])
@@ -151,7 +151,7 @@ def test_controller_equals_the_straightforward_computation(method, legs):
     control = ControlParameters(distribution=dp, muscle=MuscleParameters(K3=2e6))
     ctl = Controller(P, gait, control, legs=legs, known_force=lambda t: (80.0 * np.sin(t), -20.0))
     h = 1e-3
-    worst, saturated = 0.0, 0
+    saturated = 0
     for i in range(int(gait.duration / h) - 1):
         t = i * h  # consecutive steps, as in a co-simulation: the plan cache is exercised
         if i % 7:  # ... and every 7th step compared (the others only warm the cache)
@@ -162,15 +162,15 @@ def test_controller_equals_the_straightforward_computation(method, legs):
             k = min(int(t / gait.step_period + 1e-9), gait.n_steps - 1)
             phase = Phase.STANCE if k % 2 == leg else Phase.SWING
             ch = chains(P, legs)[phase]
-            q2 = reference_plan_angles = ik(ch, target(gait, phase, k, t)[0]) + RNG.normal(scale=0.02, size=2)
+            q2 = ik(ch, target(gait, phase, k, t)[0]) + RNG.normal(scale=0.02, size=2)  # off the plan
             q = np.zeros(3)
-            q[list(ch.joints)] = reference_plan_angles
+            q[list(ch.joints)] = q2
             q[ch.free_joint] = np.pi / 2 - q2.sum()
             qd = RNG.normal(scale=0.5, size=3)
             qd[ch.free_joint] = -qd[list(ch.joints)].sum()
             states.append(LegState(q, qd))
         for leg, (cmd, state) in enumerate(zip(ctl(t, states), states)):
-            phase, T, f, x, xd, tau, s, idx = reference_command(ctl, leg, t, state)
+            phase, T, f, x, xd, tau, idx = reference_command(ctl, leg, t, state)
             assert cmd.phase is phase
             scale = 1 + np.max(np.abs(f))
             for got, want in ((cmd.muscle_torques, T), (cmd.forces, f), (cmd.tau[idx], tau)):
@@ -179,5 +179,5 @@ def test_controller_equals_the_straightforward_computation(method, legs):
             np.testing.assert_allclose(cmd.motor_velocity, xd, rtol=0, atol=1e-10 * (1 + np.max(np.abs(xd))))
             assert cmd.report.push == tuple(m for m, fi in zip(MUSCLES, f) if fi < -1e-9)
             saturated += cmd.report.torque_error > 1e-9
-            worst = max(worst, np.max(np.abs(cmd.forces - f)))
-    assert worst < 1e-9
+    if method == "qp":  # both the exact split and the out-of-reach fallback were met
+        assert 0 < saturated
