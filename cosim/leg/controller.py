@@ -105,7 +105,6 @@ class Controller:
         self.chains = chains(params, legs)
         self.known_force = known_force or _no_force
         self._M = moment_arms(params.r)
-        self._arms = tuple(tuple(row) for row in self._M.T.tolist())  # x_joint = M^T q, per muscle
         self._distributors = {phase: distributor(phase, params, control.distribution) for phase in Phase}
         self._plans: dict[tuple[Phase, int], list[_PlanPoint]] = {}  # see `_plan`
 
@@ -184,14 +183,15 @@ class Controller:
         ahead, behind = self._feedforward(phase, k, t + dt, F), self._feedforward(phase, k, t - dt, F)
         # Motor references x = M^T q + total_stretch(f), xd = M^T qd + total_stretch'(f) fdot.
         mp, limit = c.muscle, c.distribution.force_limit
-        q0, q1, q2_ = q
-        qd0, qd1, qd2_ = qd
+        # M^T q exactly as `Simulator.muscle_displacement` computes it, so that a muscle
+        # asked for zero force gets exactly zero stretch at the muscle FMU.
+        x_joint, xd_joint = (self._M.T @ state.q).tolist(), (self._M.T @ state.qd).tolist()
         two_dt = 2 * dt
         x, xd, over_stretch = [], [], []
-        for name, f, f_ahead, f_behind, (m0, m1, m2) in zip(MUSCLES, forces, ahead, behind, self._arms):
+        for name, f, f_ahead, f_behind, xj, xdj in zip(MUSCLES, forces, ahead, behind, x_joint, xd_joint):
             s, total, compliance = _static(f, mp)
-            x.append(m0 * q0 + m1 * q1 + m2 * q2_ + total)
-            xd.append(m0 * qd0 + m1 * qd1 + m2 * qd2_ + compliance * ((f_ahead - f_behind) / two_dt))
+            x.append(xj + total)
+            xd.append(xdj + compliance * ((f_ahead - f_behind) / two_dt))
             if s > mp.rest_length:
                 over_stretch.append(name)
         report = Report(
