@@ -60,8 +60,10 @@ def _run_monolithic(args: argparse.Namespace) -> int:
     scenario, _, _ = load_built(args.scenario)
     output = args.output or default_output(scenario.name + "_monolithic")
     output.parent.mkdir(parents=True, exist_ok=True)
-    monolithic.simulate(scenario, scenario.simulation.step).to_csv(output, index=False)
-    print(f"{output}  (monolithic reference, Radau rtol 1e-10)")
+    times = monolithic.grid(scenario, scenario.simulation.step)
+    table = monolithic.simulate(scenario, times)
+    table.to_csv(output, index=False)
+    print(f"{output}  (monolithic reference, scipy Radau, rtol {table.attrs['rtol']:g})")
     return 0
 
 
@@ -98,7 +100,11 @@ def _convergence(args: argparse.Namespace) -> int:
     unknown = [name for name, _ in runs if name not in convergence.ALGORITHMS]
     if unknown:
         raise UserError(f"--algorithms: {', '.join(unknown)} is not one of {', '.join(convergence.ALGORITHMS)}")
-    table, reference = convergence.study(scenario, steps, runs)
+    try:
+        tolerances = [float(t) for t in args.tolerances.split(",")] if args.tolerances else []
+    except ValueError:
+        raise UserError(f"--tolerances takes comma-separated numbers, got {args.tolerances!r}") from None
+    table, reference = convergence.study(scenario, steps, runs, tolerances)
     args.output.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.output / "convergence.csv", index=False)
     reference.to_csv(args.output / "monolithic.csv", index=False)
@@ -174,6 +180,8 @@ def _parser() -> argparse.ArgumentParser:
     convergence.add_argument("--steps", default="0.004,0.002,0.001,0.0005", help="communication steps in s, comma-separated")
     convergence.add_argument("--algorithms", default="jacobi,gauss_seidel",
                              help="comma-separated ALGORITHM[:EXTRAPOLATION], e.g. jacobi,jacobi:1,gauss_seidel")
+    convergence.add_argument("--tolerances", default="",
+                             help="also run error-controlled variable steps at these relative tolerances, comma-separated")
     convergence.add_argument("--stop-time", type=float, default=None, help="shorter horizon in s (default: the scenario's)")
     convergence.add_argument("-o", "--output", type=Path, default=Path("out/convergence"), help="folder for the table and plot")
     convergence.set_defaults(handler=_convergence)

@@ -28,6 +28,9 @@ from cosim.toolchain import frontend, symbolic
 from .schema import Scenario
 from .system import REPO, LegComponent, drive_start_values, muscle_tag, push_breakpoints, push_force
 
+# A piece whose solve stalls is retried with the tolerances loosened by these factors.
+RELAXATIONS = (1.0, 10.0, 100.0)
+
 # Signals the reference provides, named like the co-simulation's columns.
 LEG_SIGNALS = ("hip_x", "hip_z", "q_hip", "q_knee", "q_ankle")
 
@@ -164,27 +167,39 @@ class MonolithicSystem:
         return out
 
 
-def simulate(scenario: Scenario, output_step: float, rtol: float = 1e-10, atol: float = 1e-12) -> pd.DataFrame:
-    """The monolithic solution on the grid start + k * output_step, as a results table."""
+def grid(scenario: Scenario, step: float) -> np.ndarray:
+    """The times start + k * step up to the stop time, s."""
+    sim = scenario.simulation
+    return sim.start_time + step * np.arange(round((sim.stop_time - sim.start_time) / step) + 1)
+
+
+def simulate(scenario: Scenario, times: np.ndarray, rtol: float = 1e-10, atol: float = 1e-12) -> pd.DataFrame:
+    """The monolithic solution at ``times`` (s, increasing, within the run), as a results table."""
     system = MonolithicSystem(scenario)
     sim = scenario.simulation
-    n_out = round((sim.stop_time - sim.start_time) / output_step)
-    times = sim.start_time + output_step * np.arange(n_out + 1)
+    times = np.asarray(times, dtype=float)
     # The force jumps at its breakpoints; the controller's force-rate estimate (a central
     # difference over rate_step) jumps one rate_step before and after them.
     rate = system.controller.control.rate_step
     jumps = {t + d for t in push_breakpoints(scenario) for d in (-rate, 0.0, rate)}
     pieces = [sim.start_time] + sorted(t for t in jumps if sim.start_time < t < sim.stop_time) + [sim.stop_time]
-    y, rows = system.y0, []
+    y, rows, loosest = system.y0, [], rtol
     for a, b in zip(pieces[:-1], pieces[1:]):
         inside = times[(times >= a) & (times < b)]
         t_eval = np.append(inside, b)
-        solution = solve_ivp(lambda t, yy: system.evaluate(t, yy)[0], (a, b), y, method="Radau",
-                             t_eval=t_eval, rtol=rtol, atol=atol)
-        if not solution.success:
-            raise MonolithicError(f"the monolithic integration failed at t = {solution.t[-1]:.6g} s: {solution.message}")
+        for relax in RELAXATIONS:  # the distribution's active-set switches can stall a tight solve
+            solution = solve_ivp(lambda t, yy: system.evaluate(t, yy)[0], (a, b), y, method="Radau",
+                                 t_eval=t_eval, rtol=rtol * relax, atol=atol * relax)
+            if solution.success:
+                loosest = max(loosest, rtol * relax)
+                break
+        else:
+            raise MonolithicError(f"the monolithic integration failed in [{a:.6g}, {b:.6g}] s: {solution.message}")
         for k, t in enumerate(solution.t[:-1]):
             rows.append({"time": t, **system.signals(t, solution.y[:, k])})
         y = solution.y[:, -1]
-    rows.append({"time": pieces[-1], **system.signals(pieces[-1], y)})
-    return pd.DataFrame(rows)
+    if times[-1] == sim.stop_time:
+        rows.append({"time": sim.stop_time, **system.signals(sim.stop_time, y)})
+    table = pd.DataFrame(rows)
+    table.attrs["rtol"] = loosest  # the loosest relative tolerance a piece needed
+    return table

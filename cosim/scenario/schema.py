@@ -78,6 +78,9 @@ class ControlSettings(_Model):
     kd: float = Field(40.0, ge=0, description="Velocity gain, 1/s")
     force_limit: float = Field(2000.0, gt=0, description="Largest muscle force the distribution may ask, N")
     rest_length: float = Field(0.1, gt=0, description="Muscle rest length; a longer spring stretch is reported, m")
+    rate_step: float = Field(1e-3, gt=0, description="Time step of the central difference giving the force-reference "
+                             "rate (for the cable velocity reference), s; independent of the communication step so "
+                             "that runs at different steps co-simulate the same controller")
 
 
 class ExternalForce(_Model):
@@ -98,16 +101,28 @@ class IterationSettings(_Model):
     max_iterations: int = Field(10, ge=1, description="Iterations per step at most")
 
 
+class AdaptiveSettings(_Model):
+    """Error-controlled communication steps (step doubling with rollback through FMU states)."""
+
+    tolerance: float = Field(1e-3, gt=0, description="Relative tolerance on the estimated error of one step of the "
+                             "exchanged signals and the hip position, 1")
+    absolute_tolerance: float = Field(0.1, gt=0, description="Absolute tolerance floor, in each signal's unit "
+                                      "(N for the muscle forces, whose slack side sits at zero with switching noise)")
+    max_step: float = Field(0.008, gt=0, description="Largest communication step, s")
+
+
 class SimulationSettings(_Model):
     """The co-simulation run."""
 
-    step: float = Field(1e-3, gt=0, description="Communication step, s")
+    step: float = Field(1e-3, gt=0, description="Communication step, s; with `adaptive` the time base "
+                        "(every step is a power-of-two multiple of it)")
     start_time: float = Field(0.0, description="Start time, s")
     stop_time: float = Field(1.0, gt=0, description="Stop time, s")
     algorithm: Literal["jacobi", "gauss_seidel"] = Field("jacobi", description="Coupling algorithm")
     extrapolation: Literal[0, 1, 2] = Field(0, description="Order of input extrapolation (Jacobi)")
     iterations: IterationSettings | None = Field(None, description="Iterative coupling (None: non-iterative)")
     record_every: int = Field(1, ge=1, description="Record every n-th step")
+    adaptive: AdaptiveSettings | None = Field(None, description="Error-controlled variable steps (None: fixed step)")
 
 
 class FmuPaths(_Model):

@@ -23,6 +23,7 @@ import numpy as np
 
 import cosim
 from cosim.engine import (
+    Adaptive,
     Connection,
     FmuComponent,
     GaussSeidel,
@@ -130,7 +131,7 @@ def leg_models(s: Scenario) -> tuple[LegParameters, GaitParameters, ControlParam
         distribution=DistributionParameters(method=s.distribution, pretension=tuple(s.co_contraction),
                                             force_limit=s.control.force_limit),
         muscle=MuscleParameters(K=K, K3=K3, K_tendon=K_tendon, rest_length=s.control.rest_length),
-        rate_step=s.simulation.step,
+        rate_step=s.control.rate_step,
     )
     return params, gait, control
 
@@ -438,9 +439,17 @@ def default_outputs(s: Scenario) -> tuple[str, ...]:
     return tuple(out)
 
 
+ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
+
+
 def algorithm(s: Scenario):
+    """The engine algorithm of the scenario; an adaptive run also watches the hip position."""
     sim = s.simulation
     it = Iteration(sim.iterations.tolerance, sim.iterations.max_iterations) if sim.iterations else None
-    if sim.algorithm == "jacobi":
-        return Jacobi(extrapolation_order=sim.extrapolation, iteration=it)
-    return GaussSeidel(extrapolation_order=sim.extrapolation, iteration=it)
+    cls = Jacobi if sim.algorithm == "jacobi" else GaussSeidel
+    base = cls(extrapolation_order=sim.extrapolation, iteration=it)
+    if sim.adaptive is None:
+        return base
+    a = sim.adaptive
+    return Adaptive(base=base, tolerance=a.absolute_tolerance, relative_tolerance=a.tolerance,
+                    max_step=a.max_step, per_unit_step=False, watch=ADAPTIVE_WATCH)

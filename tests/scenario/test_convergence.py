@@ -1,0 +1,60 @@
+"""Co-simulation against the monolithic reference (the same equations as one stiff ODE):
+first-order convergence of non-iterative coupling, and error-controlled steps reaching the
+accuracy of a fine fixed step with fewer communication steps."""
+
+import pytest
+
+from cosim.cli import main
+from cosim.scenario import monolithic
+from cosim.scenario.convergence import _with_simulation, cosimulate, errors, study
+from cosim.scenario.loader import load_built
+from cosim.scenario.schema import AdaptiveSettings
+from tests.conftest import ROOT
+
+pytestmark = pytest.mark.slow
+
+
+def scenario(name, stop_time):
+    loaded, _, _ = load_built(ROOT / "scenarios" / f"{name}.yaml")
+    return _with_simulation(loaded, stop_time=stop_time)
+
+
+def test_monolithic_reference_is_converged_in_its_tolerance():
+    """Two tolerances of the monolithic solve agree far below the co-simulation errors (~1e-6 m)."""
+    s = scenario("stance", 0.05)
+    times = monolithic.grid(s, 0.005)
+    loose, tight = monolithic.simulate(s, times, rtol=1e-7, atol=1e-9), monolithic.simulate(s, times, rtol=1e-10, atol=1e-12)
+    assert errors(loose, tight)["hip_error_m"] < 1e-9
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss_seidel"])
+def test_coupling_error_falls_with_the_step_at_first_order(algorithm):
+    table, _ = study(scenario("stance", 0.1), [0.004, 0.002, 0.001], [(algorithm, 0)])
+    errors_m = table["hip_error_m"].to_list()
+    assert errors_m[0] > errors_m[1] > errors_m[2] > 0
+    assert all(0.8 < order < 1.5 for order in table["observed_order"].dropna()), table
+
+
+def test_adaptive_steps_reach_fine_step_accuracy_with_fewer_steps():
+    """Around the 100 N push the error control shortens the steps, elsewhere it lengthens them:
+    the fine fixed step's accuracy with fewer communication steps."""
+    s = scenario("stance_push", 0.4)
+    fine = 0.00025
+    signals = ["leg.hip_x", "leg.hip_z", "leg.q_hip", "leg.q_knee", "leg.q_ankle"]
+    fixed, _, fixed_steps = cosimulate(_with_simulation(s, step=fine), signals)
+    adaptive, _, adaptive_steps = cosimulate(
+        _with_simulation(s, step=fine, adaptive=AdaptiveSettings(tolerance=1e-2, max_step=0.004)), signals)
+    fixed_error = errors(fixed, monolithic.simulate(s, fixed["time"].to_numpy()))["hip_error_m"]
+    adaptive_error = errors(adaptive, monolithic.simulate(s, adaptive["time"].to_numpy()))["hip_error_m"]
+    assert adaptive_error <= 1.1 * fixed_error
+    assert adaptive_steps < 0.8 * fixed_steps, (adaptive_steps, fixed_steps)
+
+
+def test_convergence_command_writes_table_and_plot(tmp_path, capsys):
+    out = tmp_path / "conv"
+    assert main(["convergence", str(ROOT / "scenarios" / "stance.yaml"), "--stop-time", "0.02",
+                 "--steps", "0.004,0.002", "--algorithms", "jacobi,jacobi:1", "-o", str(out)]) == 0
+    assert (out / "convergence.csv").exists() and (out / "convergence.png").exists()
+    assert "observed_order" in capsys.readouterr().out
+    assert main(["convergence", str(ROOT / "scenarios" / "stance.yaml"), "--algorithms", "jakobi"]) == 1
+    assert "jakobi is not one of jacobi, gauss_seidel" in capsys.readouterr().err
