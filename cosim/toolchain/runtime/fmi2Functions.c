@@ -18,8 +18,6 @@ typedef struct {
     Instance *inst;
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
-    InstanceState **states; /* FMU states owned by the environment, not yet freed */
-    size_t n_states, cap_states;
 } Fmu;
 
 /* Phases a function may be called in, as bit masks. */
@@ -85,43 +83,12 @@ static fmi2Status no_variables(fmi2Component c, const char *fn, unsigned phases,
 
 /* ---- bookkeeping of the FMU states handed out ---- */
 
-static int owns_state(const Fmu *fmu, const InstanceState *s)
-{
-    size_t i;
-    for (i = 0; i < fmu->n_states; i++)
-        if (fmu->states[i] == s) return 1;
-    return 0;
-}
-
-static int track_state(Fmu *fmu, InstanceState *s)
-{
-    if (fmu->n_states == fmu->cap_states) {
-        size_t cap = fmu->cap_states ? 2 * fmu->cap_states : 4;
-        InstanceState **states = realloc(fmu->states, cap * sizeof *states);
-        if (!states) return 0;
-        fmu->states = states;
-        fmu->cap_states = cap;
-    }
-    fmu->states[fmu->n_states++] = s;
-    return 1;
-}
-
-static void untrack_state(Fmu *fmu, const InstanceState *s)
-{
-    size_t i;
-    for (i = 0; i < fmu->n_states; i++)
-        if (fmu->states[i] == s) {
-            fmu->states[i] = fmu->states[--fmu->n_states];
-            return;
-        }
-}
-
 /* The state, checked to be one of this instance's, or NULL after logging why not. */
 static InstanceState *own_state(const Fmu *fmu, const char *fn, fmi2FMUstate state)
 {
     if (!state)
         error(fmu, fn, "FMUstate is NULL");
-    else if (!owns_state(fmu, state))
+    else if (!instance_owns_state(fmu->inst, state))
         error(fmu, fn, "FMUstate %p was not created by this instance", state);
     else
         return state;
@@ -132,7 +99,7 @@ static InstanceState *own_state(const Fmu *fmu, const char *fn, fmi2FMUstate sta
 static fmi2Status hand_out(Fmu *fmu, const char *fn, InstanceState *s, fmi2FMUstate *FMUstate)
 {
     if (!s) return error(fmu, fn, "could not create the FMU state");
-    if (!track_state(fmu, s)) {
+    if (!instance_track_state(fmu->inst, s)) {
         instance_free_state(s);
         return error(fmu, fn, "out of memory");
     }
@@ -197,10 +164,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c)
 {
     Fmu *fmu = c;
-    size_t i;
     if (!fmu) return;
-    for (i = 0; i < fmu->n_states; i++) instance_free_state(fmu->states[i]);
-    free(fmu->states);
     instance_free(fmu->inst);
     free(fmu);
 }
@@ -335,7 +299,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
     if (!FMUstate || !*FMUstate) return fmi2OK;
     s = own_state(fmu, __func__, *FMUstate);
     if (!s) return fmi2Error;
-    untrack_state(fmu, s);
+    instance_untrack_state(fmu->inst, s);
     instance_free_state(s);
     *FMUstate = NULL;
     return fmi2OK;

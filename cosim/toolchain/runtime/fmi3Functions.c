@@ -20,8 +20,6 @@ typedef struct {
     Instance *inst;
     fmi3LogMessageCallback log_message;
     fmi3InstanceEnvironment env;
-    InstanceState **states; /* FMU states owned by the environment, not yet freed */
-    size_t n_states, cap_states;
 } Fmu;
 
 /* Phases a function may be called in, as bit masks. */
@@ -88,43 +86,12 @@ static fmi3Status no_variables(fmi3Instance instance, const char *fn, unsigned p
 
 /* ---- bookkeeping of the FMU states handed out ---- */
 
-static int owns_state(const Fmu *fmu, const InstanceState *s)
-{
-    size_t i;
-    for (i = 0; i < fmu->n_states; i++)
-        if (fmu->states[i] == s) return 1;
-    return 0;
-}
-
-static int track_state(Fmu *fmu, InstanceState *s)
-{
-    if (fmu->n_states == fmu->cap_states) {
-        size_t cap = fmu->cap_states ? 2 * fmu->cap_states : 4;
-        InstanceState **states = realloc(fmu->states, cap * sizeof *states);
-        if (!states) return 0;
-        fmu->states = states;
-        fmu->cap_states = cap;
-    }
-    fmu->states[fmu->n_states++] = s;
-    return 1;
-}
-
-static void untrack_state(Fmu *fmu, const InstanceState *s)
-{
-    size_t i;
-    for (i = 0; i < fmu->n_states; i++)
-        if (fmu->states[i] == s) {
-            fmu->states[i] = fmu->states[--fmu->n_states];
-            return;
-        }
-}
-
 /* The state, checked to be one of this instance's, or NULL after logging why not. */
 static InstanceState *own_state(const Fmu *fmu, const char *fn, fmi3FMUState state)
 {
     if (!state)
         error(fmu, fn, "FMUState is NULL");
-    else if (!owns_state(fmu, state))
+    else if (!instance_owns_state(fmu->inst, state))
         error(fmu, fn, "FMUState %p was not created by this instance", state);
     else
         return state;
@@ -135,7 +102,7 @@ static InstanceState *own_state(const Fmu *fmu, const char *fn, fmi3FMUState sta
 static fmi3Status hand_out(Fmu *fmu, const char *fn, InstanceState *s, fmi3FMUState *FMUState)
 {
     if (!s) return error(fmu, fn, "could not create the FMU state");
-    if (!track_state(fmu, s)) {
+    if (!instance_track_state(fmu->inst, s)) {
         instance_free_state(s);
         return error(fmu, fn, "out of memory");
     }
@@ -236,10 +203,7 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
 void fmi3FreeInstance(fmi3Instance instance)
 {
     Fmu *fmu = instance;
-    size_t i;
     if (!fmu) return;
-    for (i = 0; i < fmu->n_states; i++) instance_free_state(fmu->states[i]);
-    free(fmu->states);
     instance_free(fmu->inst);
     free(fmu);
 }
@@ -441,7 +405,7 @@ fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
     if (!FMUState || !*FMUState) return fmi3OK;
     s = own_state(fmu, __func__, *FMUState);
     if (!s) return fmi3Error;
-    untrack_state(fmu, s);
+    instance_untrack_state(fmu->inst, s);
     instance_free_state(s);
     *FMUState = NULL;
     return fmi3OK;

@@ -282,7 +282,10 @@ Instance *instance_new(const char *name, LogFn log, void *log_env, int logging_o
 }
 
 void instance_free(Instance *inst) {
+    size_t i;
     if (!inst) return;
+    for (i = 0; i < inst->n_handed_out; i++) instance_free_state(inst->handed_out[i]);
+    free(inst->handed_out);
     free(inst->name); free(inst->state.values); free(inst->W); free(inst->W_trial); free(inst->G);
     free(inst->JG); free(inst->x_half); free(inst->x_full); free(inst->x_new);
     free(inst->W_half1); free(inst->W_half2); free(inst->pivots); free(inst->work_w);
@@ -543,6 +546,34 @@ void instance_free_state(InstanceState *s) {
     if (!s) return;
     free(s->values);
     free(s);
+}
+
+int instance_track_state(Instance *inst, InstanceState *s) {
+    if (inst->n_handed_out == inst->capacity_handed_out) {
+        size_t capacity = inst->capacity_handed_out ? 2 * inst->capacity_handed_out : 4;
+        InstanceState **grown = realloc(inst->handed_out, capacity * sizeof *grown);
+        if (!grown) return 0;
+        inst->handed_out = grown;
+        inst->capacity_handed_out = capacity;
+    }
+    inst->handed_out[inst->n_handed_out++] = s;
+    return 1;
+}
+
+int instance_owns_state(const Instance *inst, const InstanceState *s) {
+    size_t i;
+    for (i = 0; i < inst->n_handed_out; i++)
+        if (inst->handed_out[i] == s) return 1;
+    return 0;
+}
+
+void instance_untrack_state(Instance *inst, const InstanceState *s) {
+    size_t i;
+    for (i = 0; i < inst->n_handed_out; i++)
+        if (inst->handed_out[i] == s) {
+            inst->handed_out[i] = inst->handed_out[--inst->n_handed_out];
+            return;
+        }
 }
 
 size_t instance_serialized_size(void) { return sizeof(double) * (size_t)(instance_n_values() + 4); }

@@ -45,6 +45,8 @@ typedef struct {
     const double **work_arg;
     double **work_res;
     double start_time, stop_time;
+    InstanceState **handed_out;   /* states given to the environment, freed with the instance */
+    size_t n_handed_out, capacity_handed_out;
 } Instance;
 
 Instance *instance_new(const char *name, LogFn log, void *log_env, int logging_on);
@@ -68,6 +70,11 @@ Status instance_do_step(Instance *inst, double t, double h);
 InstanceState *instance_get_state(Instance *inst, InstanceState *reuse); /* reuse may be NULL */
 Status instance_set_state(Instance *inst, const InstanceState *s);
 void instance_free_state(InstanceState *s);
+/* Registry of the states handed to the environment: a foreign pointer can be refused, and
+ * instance_free releases the states the environment did not free. */
+int instance_track_state(Instance *inst, InstanceState *s);      /* 0 when out of memory */
+int instance_owns_state(const Instance *inst, const InstanceState *s);
+void instance_untrack_state(Instance *inst, const InstanceState *s);
 size_t instance_serialized_size(void);                 /* bytes */
 Status instance_serialize(const InstanceState *s, char *buffer, size_t size);
 InstanceState *instance_deserialize(const char *buffer, size_t size);
