@@ -128,7 +128,7 @@ _FIRST, _ITERATE = 0, 1
 
 @dataclass(eq=False)
 class _Port:
-    """The exchange buffers of one component (built once, rebuilt only on disconnection)."""
+    """The exchange buffers of one component (all ports are rebuilt on a disconnection)."""
 
     component: Component
     input_names: tuple[str, ...]
@@ -198,8 +198,10 @@ class Coupling:
         self._links = list(system.links)
         self._rank = rank
         self._output_names = outputs
-        self._ports: list[_Port] = [self._build_port(p) for p in range(len(components))]
-        self._ordered_ports = [self._ports[p] for p in self._order]
+        self._hold_all = self._order_m == 0 and not self._sequential
+        """Jacobi, order 0: every input holds the latest outputs, gathered at once per pass."""
+        self._build_ports()
+        self._bind_calls()
         self._states: list[object] = [None] * len(components)
         if self._iteration is None and all(c.can_save_state for c in components):
             self._startup_steps = self._order_m
@@ -223,12 +225,16 @@ class Coupling:
         ]
         if len(self._links) == before:
             return False
-        self._ports[component] = self._build_port(component)
-        self._ordered_ports = [self._ports[p] for p in self._order]
+        self._build_ports()
+        self._bind_calls()
         return True
 
     def initialize(self, max_passes: int = 50) -> None:
-        """Propagate outputs to inputs (in stepping order) until nothing changes."""
+        """Propagate outputs to inputs (in stepping order) until nothing changes.
+
+        The components are set up by now: their methods called on every step are bound here.
+        """
+        self._bind_calls()
         for port in self._ports:
             port.component.get(port.output_handle, port.output_view)
         stats = self.statistics
@@ -258,12 +264,12 @@ class Coupling:
         ``step_index`` counts the communication steps taken before this one (it selects the
         start-up rules of extrapolation).
         """
-        samples = self._samples
         self._h = ticks * self._step_size
         m = self._order_m
-        for row in range(m + 1, 0, -1):
-            np.copyto(samples[row], samples[row - 1])
         if m:
+            samples = self._samples
+            for row in range(m + 1, 0, -1):
+                np.copyto(samples[row], samples[row - 1])
             t = self._ticks
             for row in range(m + 1, 0, -1):
                 t[row] = t[row - 1]
@@ -303,16 +309,24 @@ class Coupling:
 
     def _pass(self, step_index: int, time: float, mode: int) -> None:
         h = self._h
-        port = None
+        component = None
         try:
-            for port in self._ordered_ports:
-                self._set_inputs(port, step_index, mode)
-                port.component.do_step(time, h)
-                if self._sequential:
-                    port.component.get(port.output_handle, port.output_view)
-            if not self._sequential:
+            if self._hold_all:
+                self._signals.take(self._sources, out=self._inputs, mode="clip")
+                for component, set_inputs, handle, values, do_step in self._steps:
+                    if handle is not None:
+                        set_inputs(handle, values)
+                    do_step(time, h)
+            else:
                 for port in self._ordered_ports:
-                    port.component.get(port.output_handle, port.output_view)
+                    component = port.component
+                    self._set_inputs(port, step_index, mode)
+                    component.do_step(time, h)
+                    if self._sequential:
+                        component.get(port.output_handle, port.output_view)
+            if not self._sequential:
+                for component, get, handle, view in self._reads:
+                    get(handle, view)
         except ComponentError as error:
             if error.time is not None:
                 raise
@@ -321,7 +335,7 @@ class Coupling:
             raise
         except Exception as error:
             raise ComponentError(
-                port.component.name, "do_step", f"{type(error).__name__}: {error}", time
+                component.name, "do_step", f"{type(error).__name__}: {error}", time
             ) from error
 
     def _set_inputs(self, port: _Port, step_index: int, mode: int) -> None:
@@ -344,7 +358,7 @@ class Coupling:
 
     def _hold_latest(self, port: _Port) -> None:
         if port.input_names:
-            np.take(self._signals, port.sources, out=port.input_values)
+            self._signals.take(port.sources, out=port.input_values, mode="clip")
             port.component.set(port.input_handle, port.input_values)
 
     def _relative_change(self) -> float:
@@ -375,9 +389,38 @@ class Coupling:
             )
         return tuple(system.position(name) for name in names)
 
-    def _build_port(self, position: int) -> _Port:
+    def _build_ports(self) -> None:
+        """The ports from ``self._links``; their input values are consecutive slices of
+        ``self._inputs``, which ``self._sources`` fills from the signals in one gather."""
+        links_of = [[link for link in self._links if link.target_component == position]
+                    for position in range(len(self._components))]
+        self._inputs = np.zeros(len(self._links))
+        self._ports: list[_Port] = []
+        first = 0
+        for position, links in enumerate(links_of):
+            values = self._inputs[first:first + len(links)]
+            self._ports.append(self._build_port(position, links, values))
+            first += len(links)
+        self._sources = np.concatenate(
+            [port.sources for port in self._ports] + [np.zeros(0, dtype=np.intp)]
+        )
+        self._ordered_ports = [self._ports[p] for p in self._order]
+
+    def _bind_calls(self) -> None:
+        """Per component in stepping order: what a Jacobi pass calls (see ``_pass``)."""
+        self._steps = tuple(
+            (port.component, port.component.set,
+             port.input_handle if port.input_names else None, port.input_values,
+             port.component.do_step)
+            for port in self._ordered_ports
+        )
+        self._reads = tuple(
+            (port.component, port.component.get, port.output_handle, port.output_view)
+            for port in self._ordered_ports
+        )
+
+    def _build_port(self, position: int, links: list[Link], input_values: np.ndarray) -> _Port:
         component = self._components[position]
-        links = [link for link in self._links if link.target_component == position]
         input_names = tuple(link.target_variable for link in links)
         sources = np.array(
             [self._columns[(link.source_component, link.source_variable)] for link in links],
@@ -388,15 +431,16 @@ class Coupling:
         )
         columns = [self._columns[(position, name)] for name in self._output_names[position]]
         first = columns[0] if columns else 0
+        output_view = self._signals[first:first + len(columns)]
         port = _Port(
             component=component,
             input_names=input_names,
-            input_handle=component.resolve(input_names),
+            input_handle=component.resolve(input_names, input_values),
             sources=sources,
             advanced=advanced,
-            input_values=np.zeros(len(links)),
-            output_handle=component.resolve(self._output_names[position]),
-            output_view=self._signals[first:first + len(columns)],
+            input_values=input_values,
+            output_handle=component.resolve(self._output_names[position], output_view),
+            output_view=output_view,
         )
         if self._order_m and links:
             self._plan_extrapolation(port)

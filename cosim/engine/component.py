@@ -3,7 +3,9 @@
 Lifecycle, as in libcosim's slave: ``setup`` (instantiate, enter initialisation) ->
 get/set during initialisation -> ``exit_initialization`` -> ``do_step`` ... -> ``terminate``.
 Handles returned by ``resolve`` are opaque to the engine; ``get``/``set`` with a handle do
-no name look-ups and write into / read from caller-owned float64 arrays.
+no name look-ups and write into / read from caller-owned float64 arrays. A handle may be
+resolved with the array it is used with (``buffer``), so a component that needs the values
+in a buffer of its own (an FMU) can use that array and copy nothing.
 """
 
 from __future__ import annotations
@@ -28,8 +30,13 @@ class Component(Protocol):
     max_input_derivative_order: int
     """Highest time derivative of inputs the component uses during a step (0: none)."""
 
-    def resolve(self, names: Sequence[str]) -> Any:
-        """Handle for the variables ``names``, used by ``get``/``set`` in that order."""
+    def resolve(self, names: Sequence[str], buffer: np.ndarray | None = None) -> Any:
+        """Handle for the variables ``names``, used by ``get``/``set`` in that order.
+
+        ``buffer``, if given, is a contiguous float64 array of ``len(names)``, the one the
+        caller will pass to ``get``/``set`` with this handle; the component may read and
+        write it in any call with the handle (``get``/``set`` still accept other arrays).
+        """
 
     def get(self, handle: Any, out: np.ndarray) -> None:
         """Write the current values of the handle's variables into ``out``."""
@@ -97,14 +104,14 @@ class PythonComponent:
                 f"component '{self.name}' has no variable '{name}'"
             ) from None
 
-    def resolve(self, names: Sequence[str]) -> np.ndarray:
+    def resolve(self, names: Sequence[str], buffer: np.ndarray | None = None) -> np.ndarray:
         return np.array([self.index(n) for n in names], dtype=np.intp)
 
     def get(self, handle: np.ndarray, out: np.ndarray) -> None:
         if self._outputs_stale:
             self.update_outputs()
             self._outputs_stale = False
-        np.take(self.values, handle, out=out)
+        self.values.take(handle, out=out)
 
     def set(self, handle: np.ndarray, values: np.ndarray) -> None:
         self.values[handle] = values

@@ -105,6 +105,8 @@ class EventSchedule:
             {item[0] for item in self._pending} | {t for t in ends if t < step_count}
         ))
         """Ticks at which an event starts or a ramp ends (a variable step lands on them)."""
+        self.empty = not self._pending
+        """True if the run has no events (``apply`` never does anything)."""
 
     def apply(self, step: int, time: float, coupling: Coupling) -> None:
         """Apply the events due before the step starting at tick ``step``, time ``time`` (s).
@@ -167,5 +169,6 @@ class EventSchedule:
                 "only inputs and parameters can be set"
             )
         position = system.position(VariableRef.parse(reference).component)
+        value = np.zeros(1)
         return _Target(component, position, variable.name,
-                       component.resolve([variable.name]), np.zeros(1))
+                       component.resolve([variable.name], value), value)

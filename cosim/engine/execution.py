@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import repeat
 
 import numpy as np
 
@@ -142,30 +143,26 @@ class Execution:
                           smallest * self.step_size, largest * self.step_size)
 
     def _loop(self) -> None:
+        """Fixed steps of one tick, or the given step sequence."""
         start, h = self.start_time, self.step_size
-        coupling, events, observers = self.coupling, self._events, self._observers
-        if self._sequence is None:
-            for step in range(self.step_count):
-                time = start + step * h
-                events.apply(step, time, coupling)
-                coupling.step(step, time)
-                time = start + (step + 1) * h
-                self._time_reached = time
-                for observer in observers:
-                    observer.step_completed(step + 1, time)
-            return
+        coupling, observers = self.coupling, self._observers
+        apply_events = None if self._events.empty else self._events.apply
+        sequence = repeat(1, self.step_count) if self._sequence is None else self._sequence
         tick = 0
-        for index, ticks in enumerate(self._sequence):
+        for index, ticks in enumerate(sequence):
             time = start + tick * h
-            events.apply(tick, time, coupling)
+            if apply_events is not None:
+                apply_events(tick, time, coupling)
             coupling.step(index, time, ticks)
             tick += ticks
             time = start + tick * h
             self._time_reached = time
-            for observer in observers:
-                observer.step_completed(tick, time)
-        steps = len(self._sequence)
-        self._counts = (steps, steps, 0, 0, min(self._sequence), max(self._sequence))
+            if observers:
+                for observer in observers:
+                    observer.step_completed(tick, time)
+        if self._sequence is not None:
+            steps = len(self._sequence)
+            self._counts = (steps, steps, 0, 0, min(self._sequence), max(self._sequence))
 
     def _adaptive_loop(self, adaptive: Adaptive) -> None:
         """Step doubling on the tick grid; see ``Adaptive``."""
@@ -174,8 +171,10 @@ class Execution:
         components = self.system.components
         states: list = [None] * len(components)
         signals = coupling.signals
-        probes = [(component, component.resolve([variable.name]), np.zeros(1))
-                  for component, variable in map(self.system.variable, adaptive.watch)]
+        probes = []
+        for component, variable in map(self.system.variable, adaptive.watch):
+            value = np.zeros(1)
+            probes.append((component, component.resolve([variable.name], value), value))
         fine = np.zeros(len(signals) + len(probes))
         coarse, scale = np.zeros_like(fine), np.zeros_like(fine)
         atol, rtol = adaptive.tolerance, adaptive.relative_tolerance

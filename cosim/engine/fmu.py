@@ -1,10 +1,12 @@
 """FMI 2.0 / 3.0 Co-Simulation FMUs as components (the only engine module that imports fmpy).
 
-Value references are resolved once into ctypes arrays; get/set/do_step call FMPy's
-low-level functions (``fmi2GetReal``, ``fmi3DoStep``, ...) with those arrays, so the hot
-path builds no ctypes objects. FMPy raises on any status worse than Warning; that becomes a
-``ComponentError`` naming this component, the simulation time, the FMI function and the
-FMU's recent log messages (captured through the logger callback).
+FMPy loads an FMU and declares the argument and result types of its C functions; the calls
+made on every step (get/set of reals, doStep, FMU states) then go straight to those ctypes
+functions, looked up once in ``setup``, with value references resolved once into ctypes
+arrays, so the hot path builds no ctypes objects and passes through no Python wrapper. A
+status worse than Warning becomes a ``ComponentError`` naming this component, the simulation
+time, the FMI function and the FMU's recent log messages (captured through the logger
+callback). What differs between FMI 2 and FMI 3 is in ``_FMI`` and in ``setup``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from .errors import ComponentError, ConfigurationError
 from .variables import Causality, Variable, VariableType
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+_WARNING = 1
 _CAUSALITIES = {
     "input": Causality.INPUT,
     "output": Causality.OUTPUT,
@@ -34,7 +37,32 @@ _CAUSALITIES = {
     "calculatedParameter": Causality.LOCAL,
     "local": Causality.LOCAL,
 }
-_REAL_TYPES = {"2": "Real", "3": "Float64"}
+
+
+@dataclass(frozen=True)
+class _Fmi:
+    """What differs between FMI 2 and FMI 3 in the calls this module makes directly."""
+
+    real_type: str
+    get_real: str
+    set_real: str
+    do_step: str
+    get_state: str
+    set_state: str
+    free_state: str
+    state_type: type
+    counts_values: bool
+    """get/set of reals take the number of values once more, after the values (FMI 3)."""
+
+
+_FMI = {
+    "2": _Fmi("Real", "fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2GetFMUstate",
+              "fmi2SetFMUstate", "fmi2FreeFMUstate", fmi2.fmi2FMUstate, False),
+    "3": _Fmi("Float64", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep", "fmi3GetFMUState",
+              "fmi3SetFMUState", "fmi3FreeFMUState", fmi3.fmi3FMUState, True),
+}
+_CALLS = ("get_real", "set_real", "do_step", "get_state", "set_state", "free_state")
+"""The ``_Fmi`` functions called through ctypes pointers cached in ``setup``."""
 
 
 def _value_type(type_name: str) -> VariableType | None:
@@ -51,13 +79,18 @@ def _value_type(type_name: str) -> VariableType | None:
 
 @dataclass(eq=False)
 class FmuHandle:
-    """Resolved real variables: value references, a value buffer and its C pointer."""
+    """Resolved real variables: value references, the value buffer and its C pointer.
+
+    ``arguments`` follow the instance in the FMI get/set call (references, count, pointer
+    and, in FMI 3, the count again).
+    """
 
     references: object
     count: int
     buffer: np.ndarray
     pointer: object
     derivative_orders: object
+    arguments: tuple
 
 
 class FmuComponent:
@@ -80,10 +113,11 @@ class FmuComponent:
         self.path = Path(path)
         self.model = fmpy.read_model_description(str(path))
         self._major = self.model.fmiVersion.split(".")[0]
-        if self._major not in _REAL_TYPES:
+        if self._major not in _FMI:
             raise ConfigurationError(
                 f"component '{name}': FMI {self.model.fmiVersion} is not supported (2.0, 3.0 are)"
             )
+        self._fmi = _FMI[self._major]
         if self.model.coSimulation is None:
             raise ConfigurationError(f"component '{name}': '{path}' is not a Co-Simulation FMU")
         self._scalars = {
@@ -100,15 +134,17 @@ class FmuComponent:
         self._start_handle = self.resolve(list(self._start_values))
         self._debug_logging = debug_logging
         self._fmu = None
-        self._instance = None
         self._unzip_dir: str | None = None
         self._states: list = []
-        self._rollback = False
         self._time = 0.0
+        self._unbind()
 
     # -- variables ------------------------------------------------------------------------
 
-    def resolve(self, names: Sequence[str]) -> FmuHandle:
+    def resolve(self, names: Sequence[str], buffer: np.ndarray | None = None) -> FmuHandle:
+        """A handle for ``names``; ``buffer`` (contiguous float64, one per name), if given, is
+        where ``get`` makes the FMU write and ``set`` makes it read, so that ``get(handle,
+        buffer)`` and ``set(handle, buffer)`` copy nothing."""
         references = []
         for variable_name in names:
             scalar = self._scalars.get(variable_name)
@@ -116,49 +152,48 @@ class FmuComponent:
                 raise ConfigurationError(
                     f"component '{self.name}' has no variable '{variable_name}'"
                 )
-            if scalar.type != _REAL_TYPES[self._major]:
+            if scalar.type != self._fmi.real_type:
                 raise ConfigurationError(
                     f"component '{self.name}': variable '{variable_name}' is {scalar.type}; "
-                    f"only {_REAL_TYPES[self._major]} variables can be exchanged"
+                    f"only {self._fmi.real_type} variables can be exchanged"
                 )
             references.append(scalar.valueReference)
         count = len(references)
-        buffer = np.zeros(count)
+        if buffer is None:
+            buffer = np.zeros(count)
+        elif (buffer.dtype != np.float64 or buffer.shape != (count,)
+              or not buffer.flags.c_contiguous):
+            raise ValueError(f"a buffer for {count} variables must be a contiguous float64 "
+                             f"array of {count}, not {buffer.dtype} {buffer.shape}")
+        pointer = buffer.ctypes.data_as(POINTER(c_double))
+        references = (fmi2.fmi2ValueReference * count)(*references)
+        arguments = (references, count, pointer)
         return FmuHandle(
-            references=(fmi2.fmi2ValueReference * count)(*references),
+            references=references,
             count=count,
             buffer=buffer,
-            pointer=buffer.ctypes.data_as(POINTER(c_double)),
+            pointer=pointer,
             derivative_orders=(fmi2.fmi2Integer * count)(*([1] * count)),
+            arguments=arguments + (count,) if self._fmi.counts_values else arguments,
         )
 
     def get(self, handle: FmuHandle, out: np.ndarray) -> None:
         if not handle.count:
             return
-        try:
-            if self._major == "2":
-                self._fmu.fmi2GetReal(self._instance, handle.references, handle.count,
-                                      handle.pointer)
-            else:
-                self._fmu.fmi3GetFloat64(self._instance, handle.references, handle.count,
-                                         handle.pointer, handle.count)
-        except FMICallException as error:
-            raise self._error(error) from None
-        out[:] = handle.buffer
+        status = self._get_real(self._instance, *handle.arguments)
+        if status > _WARNING:
+            raise self._failure(self._fmi.get_real, status)
+        if out is not handle.buffer:
+            out[:] = handle.buffer
 
     def set(self, handle: FmuHandle, values: np.ndarray) -> None:
         if not handle.count:
             return
-        handle.buffer[:] = values
-        try:
-            if self._major == "2":
-                self._fmu.fmi2SetReal(self._instance, handle.references, handle.count,
-                                      handle.pointer)
-            else:
-                self._fmu.fmi3SetFloat64(self._instance, handle.references, handle.count,
-                                         handle.pointer, handle.count)
-        except FMICallException as error:
-            raise self._error(error) from None
+        if values is not handle.buffer:
+            handle.buffer[:] = values
+        status = self._set_real(self._instance, *handle.arguments)
+        if status > _WARNING:
+            raise self._failure(self._fmi.set_real, status)
 
     def set_input_derivatives(self, handle: FmuHandle, order: int, values: np.ndarray) -> None:
         handle.buffer[:] = values
@@ -191,19 +226,20 @@ class FmuComponent:
                 self._fmu = fmi2.FMU2Slave(**options)
                 self._callbacks = self._fmi2_callbacks()
                 self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self._debug_logging)
-                self._instance = self._fmu.component
+                self._bind()
                 self._fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
                 self.set(self._start_handle, np.array(list(self._start_values.values())))
                 self._fmu.enterInitializationMode()
             else:
                 self._fmu = fmi3.FMU3Slave(**options)
                 self._fmu.instantiate(loggingOn=self._debug_logging, logMessage=self._log_fmi3)
-                self._instance = self._fmu.component
+                self._bind()
+                step_flags = tuple(fmi3.fmi3Boolean() for _ in range(3))
+                self._last_time = fmi3.fmi3Float64()
+                self._step_outputs = (*map(byref, step_flags), byref(self._last_time))
+                self._termination = step_flags[1]
                 self.set(self._start_handle, np.array(list(self._start_values.values())))
                 self._fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
-                self._step_flags = tuple(fmi3.fmi3Boolean() for _ in range(3))
-                self._last_time = fmi3.fmi3Float64()
-                self._step_refs = (*map(byref, self._step_flags), byref(self._last_time))
         except FMICallException as error:
             raise self._error(error) from None
         except ComponentError:
@@ -220,44 +256,29 @@ class FmuComponent:
 
     def do_step(self, time: float, step_size: float) -> None:
         self._time = time
-        try:
-            if self._major == "2":
-                self._fmu.fmi2DoStep(self._instance, time, step_size,
-                                     fmi2.fmi2False if self._rollback else fmi2.fmi2True)
-            else:
-                self._fmu.fmi3DoStep(self._instance, time, step_size,
-                                     fmi3.fmi3Boolean(not self._rollback), *self._step_refs)
-        except FMICallException as error:
-            raise self._error(error) from None
-        if self._major == "3" and self._step_flags[1].value:
-            raise ComponentError(self.name, "fmi3DoStep", "the FMU requested termination",
+        status = self._do_step(self._instance, time, step_size, self._forward_only,
+                               *self._step_outputs)
+        if status > _WARNING:
+            raise self._failure(self._fmi.do_step, status)
+        if self._termination is not None and self._termination.value:
+            raise ComponentError(self.name, self._fmi.do_step, "the FMU requested termination",
                                  time, tuple(self.log))
         self._time = time + step_size
 
     def get_state(self, reuse=None):
-        state = reuse if reuse is not None else (
-            fmi2.fmi2FMUstate() if self._major == "2" else fmi3.fmi3FMUState()
-        )
-        try:
-            if self._major == "2":
-                self._fmu.fmi2GetFMUstate(self._instance, byref(state))
-            else:
-                self._fmu.fmi3GetFMUState(self._instance, byref(state))
-        except FMICallException as error:
-            raise self._error(error) from None
+        state = reuse if reuse is not None else self._fmi.state_type()
+        status = self._get_state(self._instance, byref(state))
+        if status > _WARNING:
+            raise self._failure(self._fmi.get_state, status)
         if reuse is None:
             self._states.append(state)
-        self._rollback = True
+        self._forward_only = False
         return state
 
     def set_state(self, state) -> None:
-        try:
-            if self._major == "2":
-                self._fmu.fmi2SetFMUstate(self._instance, state)
-            else:
-                self._fmu.fmi3SetFMUState(self._instance, state)
-        except FMICallException as error:
-            raise self._error(error) from None
+        status = self._set_state(self._instance, state)
+        if status > _WARNING:
+            raise self._failure(self._fmi.set_state, status)
 
     def terminate(self) -> None:
         """Terminate and free the instance (even if terminating fails), remove the extraction."""
@@ -266,16 +287,15 @@ class FmuComponent:
         fmu, self._fmu = self._fmu, None
         try:
             for state in self._states:
-                if self._major == "2":
-                    fmu.fmi2FreeFMUstate(self._instance, byref(state))
-                else:
-                    fmu.fmi3FreeFMUState(self._instance, byref(state))
+                status = self._free_state(self._instance, byref(state))
+                if status > _WARNING:
+                    raise self._failure(self._fmi.free_state, status)
             fmu.terminate()
         except FMICallException as error:
             raise self._error(error) from None
         finally:
             self._states.clear()
-            self._rollback = False
+            self._unbind()
             fmu.freeInstance()
             if self._unzip_dir is not None:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)
@@ -294,10 +314,40 @@ class FmuComponent:
                 start = None
         return Variable(scalar.name, _CAUSALITIES[scalar.causality], value_type, unit, start)
 
-    def _error(self, error: FMICallException) -> ComponentError:
-        status = _STATUS[error.status] if 0 <= error.status < len(_STATUS) else str(error.status)
-        return ComponentError(self.name, error.function, f"status {status}", self._time,
+    def _bind(self) -> None:
+        """Cache the instance and the C functions called directly (after instantiation)."""
+        self._instance = self._fmu.component
+        for call in _CALLS:
+            setattr(self, f"_{call}", getattr(self._fmu.dll, getattr(self._fmi, call)))
+        self._forward_only = True
+        """noSetFMUStatePriorToCurrentPoint: True until a state is saved."""
+        self._step_outputs: tuple = ()
+        """doStep's out-arguments after the flag (FMI 3)."""
+        self._termination = None
+        """FMI 3's terminateSimulation out-argument of doStep."""
+
+    def _unbind(self) -> None:
+        """Outside setup .. terminate: direct calls fail instead of reaching a freed instance."""
+        self._instance = None
+        for call in _CALLS:
+            setattr(self, f"_{call}", self._not_instantiated(getattr(self._fmi, call)))
+        self._forward_only = True
+        self._step_outputs = ()
+        self._termination = None
+
+    def _not_instantiated(self, function: str):
+        def fail(*arguments):
+            raise ComponentError(self.name, function, "the FMU is not instantiated (no setup, "
+                                 "or terminated)", self._time)
+        return fail
+
+    def _failure(self, function: str, status: int) -> ComponentError:
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        return ComponentError(self.name, function, f"status {label}", self._time,
                               tuple(self.log))
+
+    def _error(self, error: FMICallException) -> ComponentError:
+        return self._failure(error.function, error.status)
 
     def _record_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)

@@ -103,10 +103,11 @@ class Recorder:
         self._probes = []
         for name, entries in grouped.items():
             component = run.system.components[run.system.position(name)]
+            values = np.zeros(len(entries))
             self._probes.append(_Probe(
                 component=component,
-                handle=component.resolve([variable for _, variable in entries]),
-                values=np.zeros(len(entries)),
+                handle=component.resolve([variable for _, variable in entries], values),
+                values=values,
                 columns=np.array([column for column, _ in entries], dtype=np.intp),
             ))
         self._last_step = run.step_count

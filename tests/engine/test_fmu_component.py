@@ -109,3 +109,33 @@ def test_adaptive_run_rolls_fmus_back_and_equals_its_replay(lag_fmu):
     kept = np.isin(replay.times, table.times)
     assert np.array_equal(replay.values[kept], table.values)
     assert summary.steps < stop / base / 4
+
+
+def test_a_handle_resolved_on_a_buffer_uses_it_and_calls_outside_a_run_fail(lag_fmu):
+    """get/set with the array a handle was resolved on copy nothing (the FMU reads and
+    writes that array); other arrays still work. Before setup and after terminate the FMU
+    calls raise a ComponentError instead of reaching a freed instance."""
+    lag = FmuComponent(lag_fmu, "lag")
+    signals = np.zeros(3)
+    y = lag.resolve(["y"], signals[1:2])
+    u = lag.resolve(["u"], np.zeros(1))
+    with pytest.raises(ValueError, match="contiguous float64"):
+        lag.resolve(["u", "T"], signals[::2])
+    with pytest.raises(ComponentError, match="not instantiated"):
+        lag.get(y, signals[1:2])
+    lag.setup(0.0, 1.0)
+    lag.exit_initialization()
+    u.buffer[0] = 2.0
+    lag.set(u, u.buffer)
+    lag.do_step(0.0, 0.1)
+    lag.get(y, y.buffer)
+    assert signals[0] == signals[2] == 0.0 and 0.0 < signals[1] < 2.0
+    out = np.zeros(1)
+    lag.get(y, out)
+    assert out[0] == signals[1]
+    lag.set(u, np.array([0.0]))
+    lag.get(u, out)
+    assert out[0] == 0.0
+    lag.terminate()
+    with pytest.raises(ComponentError, match="lag' failed in fmi[23]DoStep.*not instantiated"):
+        lag.do_step(0.1, 0.1)
