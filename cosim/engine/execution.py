@@ -109,7 +109,7 @@ class Execution:
         components = self.system.components
         started: list = []
         notified: tuple[Observer, ...] = ()
-        self._time_reached = self.start_time
+        self.time_reached = self.start_time  # s, the end of the last completed step (public: read after a failure)
         try:
             for component in components:
                 component.setup(self.start_time, self._stop_time)
@@ -128,7 +128,7 @@ class Execution:
             else:
                 self._loop()
         except BaseException as error:
-            time = self._time_reached
+            time = self.time_reached
             reason = f"{type(error).__name__}: {error}"
             for observer in notified:
                 observer.simulation_aborted(time, reason)
@@ -156,7 +156,7 @@ class Execution:
             coupling.step(index, time, ticks)
             tick += ticks
             time = start + tick * h
-            self._time_reached = time
+            self.time_reached = time
             if observers:
                 for observer in observers:
                     observer.step_completed(tick, time)
@@ -241,7 +241,7 @@ class Execution:
 
     def _notify(self, observers: tuple[Observer, ...], tick: int) -> None:
         time = self.start_time + tick * self.step_size
-        self._time_reached = time
+        self.time_reached = time
         for observer in observers:
             observer.step_completed(tick, time)
 

@@ -59,12 +59,15 @@ def errors(result: pd.DataFrame, reference: pd.DataFrame) -> dict[str, float]:
     if len(merged) != len(reference):
         raise ValueError(f"the result has {len(merged)} of the reference's {len(reference)} times")
     hip = np.hypot(merged["leg.hip_x"] - merged["leg.hip_x_ref"], merged["leg.hip_z"] - merged["leg.hip_z_ref"])
-    angles = [c for c in reference.columns if c.startswith("leg.q_")]
-    forces = [c for c in reference.columns if c.endswith(".f")]
+    common = [c for c in reference.columns if c in result.columns and c != "time"]
+
+    def largest(columns: list[str]) -> float:
+        return float(max((np.abs(merged[c] - merged[c + "_ref"]).max() for c in columns), default=math.nan))
+
     return {
         "hip_error_m": float(hip.max()),
-        "angle_error_rad": float(max(np.abs(merged[c] - merged[c + "_ref"]).max() for c in angles)),
-        "force_error_N": float(max(np.abs(merged[c] - merged[c + "_ref"]).max() for c in forces)),
+        "angle_error_rad": largest([c for c in common if c.startswith("leg.q_")]),
+        "force_error_N": largest([c for c in common if c.endswith(".f")]),
     }
 
 

@@ -79,7 +79,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         end_time = summary.end_time
     except BaseException as error:  # noqa: BLE001 - re-raised below after the sidecar
         failure = error
-        end_time = execution._time_reached if hasattr(execution, "_time_reached") else sim.start_time
+        end_time = execution.time_reached
         meta["status"] = "ended early: " + " ".join(f"{type(error).__name__}: {error}".split())
     wall = time.perf_counter() - start
     meta["units"] = dict(recorder.units) if recorder.units else {}
