@@ -320,7 +320,6 @@ def run_lean(fmus: Path, n: int, h: float, instrument: bool = False) -> dict:
         if k == 1:
             t_first, cpu_first = time.perf_counter(), perf()
         if instrument:
-            a = perf()
             take(signals, sources, out=held)
             b = perf()
             for inst, sr, ir, ni, ip in setters:

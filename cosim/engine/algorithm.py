@@ -26,7 +26,6 @@ does not lower the order of the scheme.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np

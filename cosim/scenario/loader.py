@@ -98,11 +98,11 @@ def _model_at(path: Path_) -> type[BaseModel] | None:
         if field is None:
             return None
         model = field.annotation
-        model = _strip(model)
+        model = strip_optional(model)
     return model if isinstance(model, type) and issubclass(model, BaseModel) else None
 
 
-def _strip(annotation: Any) -> Any:
+def strip_optional(annotation: Any) -> Any:
     """Optional[X] -> X."""
     if get_origin(annotation) in (Union, getattr(__import__("types"), "UnionType", Union)):
         args = [a for a in get_args(annotation) if a is not type(None)]
@@ -113,11 +113,11 @@ def _strip(annotation: Any) -> Any:
 
 def _unwrap(annotation: Any, part: Any) -> Any:
     """Element type of tuple[X, ...] / list[X] / dict[K, X]."""
-    annotation = _strip(annotation)
+    annotation = strip_optional(annotation)
     args = get_args(annotation)
     if not args:
         return None
-    return _strip(args[-1] if get_origin(annotation) is dict else args[0])
+    return strip_optional(args[-1] if get_origin(annotation) is dict else args[0])
 
 
 def _message(error: dict, doc: _Document) -> tuple[Path_, str, bool]:

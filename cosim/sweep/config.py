@@ -148,14 +148,6 @@ def parse_key(key: str) -> tuple:
     return tuple(int(p) if p.isdigit() else p for p in parts)
 
 
-def _strip(annotation: Any) -> Any:
-    if get_origin(annotation) in (Union, getattr(__import__("types"), "UnionType", Union)):
-        args = [a for a in get_args(annotation) if a is not type(None)]
-        if len(args) == 1:
-            return args[0]
-    return annotation
-
-
 def check_key(path: tuple, data: Any) -> str | None:
     """Why `path` is not a key of the Scenario schema (given the base's `data`), or None."""
     annotation: Any = Scenario
@@ -163,7 +155,7 @@ def check_key(path: tuple, data: Any) -> str | None:
         return "is empty (expected a key path such as muscle.K)"
     for depth, part in enumerate(path):
         where = loader._format_path(path[:depth])
-        annotation = _strip(annotation)
+        annotation = loader.strip_optional(annotation)
         origin = get_origin(annotation)
         if isinstance(annotation, type) and issubclass(annotation, BaseModel):
             if part not in annotation.model_fields:

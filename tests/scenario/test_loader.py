@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
-from cosim.scenario.loader import ScenarioError, load, parse
+from cosim.scenario.loader import load, parse
 from cosim.scenario.schema import GAIN_SI, STANCE_MUSCLES, Scenario
 
 GOOD = """\

@@ -2,7 +2,6 @@
 and physics sanity. The FMUs come from <repo>/fmus (built on demand)."""
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
