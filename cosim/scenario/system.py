@@ -24,6 +24,7 @@ import numpy as np
 import cosim
 from cosim.engine import (
     Adaptive,
+    ConnectionCheckError,
     Connection,
     FmuComponent,
     GaussSeidel,
@@ -399,10 +400,13 @@ def build(s: Scenario, base: Path | None = None) -> Built:
                 Connection(f"{muscle}.f", f"leg.{p}f_{m}"),
                 Connection(f"{muscle}.f_motor", f"{drive}.f_load"),
             ]
-    system = System(components, connections)
+    try:
+        system = System(components, connections)
+    except ConnectionCheckError as error:  # FMUs whose variables do not fit the leg system
+        raise ModelError(("fmus",), str(error)) from None
     loose = [v for v in system.unconnected_inputs() if not v.startswith("leg.F_ext_")]
     if loose:
-        raise ModelError((), f"inputs left unconnected: {', '.join(loose)}")
+        raise ModelError(("fmus",), f"inputs left unconnected: {', '.join(loose)}")
     outputs = s.outputs if s.outputs is not None else default_outputs(s)
     names = {c.name: c for c in components}
     for i, ref in enumerate(outputs):
