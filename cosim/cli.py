@@ -99,7 +99,7 @@ def _convergence(args: argparse.Namespace) -> int:
 
     scenario, _, _ = load_built(args.scenario)
     if args.stop_time is not None:
-        scenario = convergence._with_simulation(scenario, stop_time=args.stop_time)
+        scenario = convergence.with_simulation(scenario, stop_time=args.stop_time)
     try:
         steps = [float(s) for s in args.steps.split(",")]
         runs = [(a.split(":")[0], int(a.split(":")[1]) if ":" in a else 0) for a in args.algorithms.split(",")]

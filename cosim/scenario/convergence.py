@@ -34,7 +34,7 @@ class Run:
     step: float
 
 
-def _with_simulation(scenario: Scenario, **changes) -> Scenario:
+def with_simulation(scenario: Scenario, **changes) -> Scenario:
     return scenario.model_copy(update={"simulation": scenario.simulation.model_copy(update=changes)})
 
 
@@ -92,7 +92,7 @@ def study(scenario: Scenario, steps: list[float], runs: list[tuple[str, int]], t
     for name, extrapolation in runs:
         previous = None
         for h in sorted(steps, reverse=True):
-            variant = _with_simulation(scenario, step=h, algorithm=name, extrapolation=extrapolation, adaptive=None)
+            variant = with_simulation(scenario, step=h, algorithm=name, extrapolation=extrapolation, adaptive=None)
             result, wall, n_steps = cosimulate(variant, signals, every=round(coarse / h))
             row = {"algorithm": name, "extrapolation": extrapolation, "tolerance": math.nan, "step_s": h,
                    "steps": n_steps, **errors(result, reference), "wall_s": wall}
@@ -103,7 +103,7 @@ def study(scenario: Scenario, steps: list[float], runs: list[tuple[str, int]], t
         fixed = pd.DataFrame(rows[-len(steps):])
         for tolerance in tolerances:
             settings = AdaptiveSettings(tolerance=tolerance, max_step=coarse)
-            variant = _with_simulation(scenario, step=min(steps), algorithm=name, extrapolation=extrapolation,
+            variant = with_simulation(scenario, step=min(steps), algorithm=name, extrapolation=extrapolation,
                                        adaptive=settings)
             result, wall, n_steps = cosimulate(variant, signals)
             own = monolithic.simulate(scenario, result["time"].to_numpy(), rtol=rtol, atol=rtol * 1e-2)

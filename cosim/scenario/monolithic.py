@@ -84,6 +84,9 @@ class MonolithicSystem:
     def __init__(self, scenario: Scenario):
         if scenario.legs != 1:
             raise MonolithicError("the monolithic reference supports the stance leg only (leg: stance)")
+        if scenario.fmus.drive is not None or scenario.fmus.muscle is not None:
+            raise MonolithicError("the monolithic reference integrates the project's Modelica models; "
+                                  "it cannot use explicit FMU files (fmus:)")
         self.scenario = scenario
         self.leg = LegComponent(scenario)
         self.simulator, self.controller = self.leg.simulator, self.leg.controller

@@ -209,4 +209,11 @@ def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
             errors.append((("gains", muscle), f"muscle '{muscle}' is not simulated (muscles: {', '.join(s.used_muscles)})"))
     if max(s.co_contraction) >= s.control.force_limit:
         errors.append((("co_contraction",), f"pretension must stay below control.force_limit {s.control.force_limit} N"))
+    if min(s.co_contraction) < 0:
+        errors.append((("co_contraction",), f"pretension {min(s.co_contraction)} N: a muscle only pulls (>= 0 N)"))
+    if sim.start_time != 0.0:
+        errors.append((("simulation", "start_time"), f"{sim.start_time} s: the gait plan starts at t = 0, so must the run"))
+    if sim.adaptive is not None and not sim.adaptive.max_step >= 2 * sim.step:
+        errors.append((("simulation", "adaptive", "max_step"),
+                       f"{sim.adaptive.max_step} s must be at least twice simulation.step ({sim.step} s), the time base"))
     return errors

@@ -48,6 +48,7 @@ from cosim.leg import (
     MuscleParameters,
     Phase,
     Simulator,
+    UnreachableError,
     moment_arms,
     tip_position,
 )
@@ -342,11 +343,18 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
 
 
 def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> None:
+    """Every override names a parameter of the FMU and lies within its declared min..max."""
     params = {n: v for n, v in component.variables.items() if v.causality is Causality.PARAMETER}
-    for name in overrides:
+    declared = {v.name: v for v in component.model.modelVariables}
+    for name, value in overrides.items():
         if name not in params:
             listing = ", ".join(f"{n} [{v.unit}]" if v.unit else n for n, v in params.items())
             raise ModelError((key, name), f"'{name}' is not a parameter of {component.path.stem} ({listing})")
+        low, high = declared[name].min, declared[name].max
+        if (low is not None and value < float(low)) or (high is not None and value > float(high)):
+            unit = f" {params[name].unit}" if params[name].unit else ""
+            raise ModelError((key, name), f"{value}{unit} is outside {component.path.stem}.{name}'s range "
+                                          f"[{low}, {high}]{unit}")
 
 
 @dataclass
@@ -370,17 +378,29 @@ def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, 
     return values
 
 
+# The scenario key behind each leg parameter set, for the location of its errors.
+REJECTING_MODELS = {"MuscleParameters": ("muscle",), "LegParameters": ("leg_parameters",),
+                    "GaitParameters": ("gait",), "DistributionParameters": ("co_contraction",),
+                    "ControlParameters": ("control",)}
+
+
 def build(s: Scenario, base: Path | None = None) -> Built:
     """The engine System, events and recorded outputs of scenario `s`. Raises ModelError
     (with the YAML key path) for a parameter or output the models do not have."""
     models = fmu_paths(s, base)
-    leg = LegComponent(s)
-    x0 = leg.initial_cable_positions()
-    components: list = [leg]
-    connections: list[Connection] = []
     probe = FmuComponent(models.drive, "probe_drive")
     _check_parameters(probe, s.motor, "motor")
     _check_parameters(FmuComponent(models.muscle, "probe_muscle"), s.muscle, "muscle")
+    try:
+        leg = LegComponent(s)
+    except UnreachableError as error:
+        raise ModelError(("gait",), str(error)) from None
+    except ValueError as error:  # a leg, gait or control parameter the leg model rejects
+        key = next((k for name, k in REJECTING_MODELS.items() if name in str(error)), ())
+        raise ModelError(key, str(error)) from None
+    x0 = leg.initial_cable_positions()
+    components: list = [leg]
+    connections: list[Connection] = []
     defaults = {name: v.start for name, v in probe.variables.items()}
     for j in range(s.legs):
         p = leg_prefix(s, j)

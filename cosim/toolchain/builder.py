@@ -138,8 +138,11 @@ def build_all(modelica_dir: Path, out_dir: Path, fmi_version: int = 2, force: bo
     out_dir = Path(out_dir)
     cache_path = out_dir / CACHE_FILE
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    models = models_in(modelica_dir)
+    if not models:
+        raise ToolchainError(f"no Modelica models in {modelica_dir} (a file <Model>.mo defining model <Model>)")
     results, stale = [], []
-    for model_file in models_in(modelica_dir):
+    for model_file in models:
         if only and model_file.stem not in only:
             continue
         fmu = out_dir / f"{model_file.stem}.fmu"

@@ -8,7 +8,7 @@ change slowly later. The reference is the matrix-exponential solution.
 
 import numpy as np
 import pytest
-from engine_models import Integrator, LinearState, Source
+from tests.engine.engine_models import Integrator, LinearState, Source
 
 from cosim.engine import (
     Adaptive, ConfigurationError, Connection, CsvWriter, Execution, GaussSeidel, Jacobi,

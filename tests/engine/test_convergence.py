@@ -6,7 +6,7 @@ log2(error(h) / error(h/2)) for the error at the stop time.
 
 import numpy as np
 import pytest
-from engine_models import Affine, LinearState
+from tests.engine.engine_models import Affine, LinearState
 from scipy.linalg import expm
 
 from cosim.engine import (

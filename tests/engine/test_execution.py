@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 import pytest
-from engine_models import Affine, FailsAt, Integrator, Source
+from tests.engine.engine_models import Affine, FailsAt, Integrator, Source
 
 from cosim.engine import (
     ComponentError, Connection, CsvWriter, Execution, GaussSeidel, Jacobi, Ramp, Recorder,

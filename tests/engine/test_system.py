@@ -1,7 +1,7 @@
 """Connection checks when a System is built, unconnected inputs, Gauss-Seidel order."""
 
 import pytest
-from engine_models import Affine, Integrator, LinearState, Source
+from tests.engine.engine_models import Affine, Integrator, LinearState, Source
 
 from cosim.engine import (
     Causality, Connection, ConnectionCheckError, GaussSeidel, PythonComponent, System, Variable,

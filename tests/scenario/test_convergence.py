@@ -6,7 +6,7 @@ import pytest
 
 from cosim.cli import main
 from cosim.scenario import monolithic
-from cosim.scenario.convergence import _with_simulation, cosimulate, errors, study
+from cosim.scenario.convergence import with_simulation, cosimulate, errors, study
 from cosim.scenario.loader import load_built
 from cosim.scenario.schema import AdaptiveSettings
 from tests.conftest import ROOT
@@ -16,7 +16,7 @@ pytestmark = pytest.mark.slow
 
 def scenario(name, stop_time):
     loaded, _, _ = load_built(ROOT / "scenarios" / f"{name}.yaml")
-    return _with_simulation(loaded, stop_time=stop_time)
+    return with_simulation(loaded, stop_time=stop_time)
 
 
 def test_monolithic_reference_is_converged_in_its_tolerance():
@@ -41,9 +41,9 @@ def test_adaptive_steps_reach_fine_step_accuracy_with_fewer_steps():
     s = scenario("stance_push", 0.4)
     fine = 0.00025
     signals = ["leg.hip_x", "leg.hip_z", "leg.q_hip", "leg.q_knee", "leg.q_ankle"]
-    fixed, _, fixed_steps = cosimulate(_with_simulation(s, step=fine), signals)
+    fixed, _, fixed_steps = cosimulate(with_simulation(s, step=fine), signals)
     adaptive, _, adaptive_steps = cosimulate(
-        _with_simulation(s, step=fine, adaptive=AdaptiveSettings(tolerance=1e-2, max_step=0.004)), signals)
+        with_simulation(s, step=fine, adaptive=AdaptiveSettings(tolerance=1e-2, max_step=0.004)), signals)
     fixed_error = errors(fixed, monolithic.simulate(s, fixed["time"].to_numpy()))["hip_error_m"]
     adaptive_error = errors(adaptive, monolithic.simulate(s, adaptive["time"].to_numpy()))["hip_error_m"]
     assert adaptive_error <= 1.1 * fixed_error

@@ -3,11 +3,12 @@
 import textwrap
 from pathlib import Path
 
+import pydantic
 import pytest
 
 from cosim.cli import main
 from cosim.scenario.loader import load, parse
-from cosim.scenario.schema import GAIN_SI, STANCE_MUSCLES, Scenario
+from cosim.scenario.schema import STANCE_MUSCLES, Scenario
 
 GOOD = """\
 name: t
@@ -52,6 +53,12 @@ CASES = [
     ("missing name", "leg: stance\n", 1, "name: is required"),
     ("stance with steps", GOOD + "gait:\n  n_steps: 3\n", 7, "gait.n_steps: 3: a stance scenario has exactly 1 step"),
     ("bad extrapolation", GOOD + "  extrapolation: 3\n", 6, "simulation.extrapolation: 3 is not one of 0, 1, 2"),
+    ("negative pretension", GOOD + "co_contraction: [-50, 0, 0, 0]\n", 6, "co_contraction: pretension -50.0 N: a muscle only pulls"),
+    ("start time not zero", GOOD + "  start_time: 0.2\n", 6, "simulation.start_time: 0.2 s: the gait plan starts at t = 0"),
+    ("adaptive step below time base", GOOD + "  adaptive:\n    max_step: 0.001\n", 7,
+     "simulation.adaptive.max_step: 0.001 s must be at least twice simulation.step"),
+    ("FMU parameter out of range", GOOD + "muscle:\n  B: -5\n", 7, "muscle.B: -5.0 N.s/m is outside Muscle.B's range [0.0, 10000.0] N.s/m"),
+    ("unreachable hip", GOOD + "gait:\n  hip_height: 1.0\n", 7, "gait: stance leg: target (-0.0500, 1.0000) m is at 1.0012 m from the ankle"),
 ]
 
 
@@ -109,7 +116,6 @@ def test_defaults_are_the_papers():
     assert (s.gains_of("e2").Kp, s.gains_of("e2").Kd) == (50, 1)
     assert (s.gains_of("f4").Kp, s.gains_of("f4").Kd) == (5, 0.1)
     assert (s.gains_of("e5").Kp, s.gains_of("e5").Kd) == (60, 1)
-    assert GAIN_SI == 1000.0  # V/mm -> V/m
     assert Scenario(name="w", leg="walking").used_muscles == ("e1", "f1", "e2", "f2", "e3", "f3", "e4", "f4", "e5")
     assert s.simulation.step == 1e-3 and s.distribution == "qp"
 
@@ -124,5 +130,5 @@ def test_shipped_scenarios_validate(capsys):
 
 def test_parse_returns_frozen_model():
     scenario, _ = parse(GOOD)
-    with pytest.raises(Exception):
+    with pytest.raises(pydantic.ValidationError):
         scenario.name = "y"

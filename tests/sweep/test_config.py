@@ -55,12 +55,12 @@ def test_random_mode_draws_reproducibly_within_the_axes(write_sweep):
 
 
 def test_a_value_the_scenario_rejects_makes_only_that_run_invalid(write_sweep):
-    plan = load(write_sweep(HEAD + "axes:\n  simulation.stop_time: [0.15, 0.1234]\n  muscle.K: [30000, -5]\n"))
+    plan = load(write_sweep(HEAD + "axes:\n  simulation.stop_time: [0.15, 0.1234]\n  muscle.K: [30000, 0]\n"))
     status = {(r.params["simulation.stop_time"], r.params["muscle.K"]): (r.status, r.error) for r in plan.runs}
     assert status[(0.15, 30000)] == ("pending", "")
     assert status[(0.1234, 30000)][0] == "invalid"
     assert "simulation.step" in status[(0.1234, 30000)][1] and "whole steps" in status[(0.1234, 30000)][1]
-    assert status[(0.15, -5)][0] == "invalid" and "MuscleParameters" in status[(0.15, -5)][1]
+    assert status[(0.15, 0)][0] == "invalid" and "MuscleParameters" in status[(0.15, 0)][1]
 
 
 MISTAKES = [

@@ -104,11 +104,11 @@ def test_a_failing_run_is_reported_and_the_others_complete(write_sweep, tmp_path
 
 def test_invalid_values_are_reported_serially(write_sweep, tmp_path):
     """A value the scenario rejects is an 'invalid' row; the valid run still runs (in process)."""
-    plan = load(write_sweep("base: ../base.yaml\naxes:\n  muscle.K: [-5, 30000]\n"
+    plan = load(write_sweep("base: ../base.yaml\naxes:\n  muscle.K: [0, 30000]\n"
                             "  simulation.stop_time: [0.05]\n"), tmp_path / "out")
     result = execute(plan, serial=True, progress=False)
     table = result.table.set_index("muscle.K")
-    assert table.loc[-5, "status"] == "invalid" and "MuscleParameters" in table.loc[-5, "error"]
+    assert table.loc[0, "status"] == "invalid" and "MuscleParameters" in table.loc[0, "error"]
     assert table.loc[30000, "status"] == "completed" and table.loc[30000, "energy_J"] > 0
     assert result.ran == 1 and not result.ok
     assert sorted(p.suffix for p in plan.runs_dir.iterdir()) == [".csv", ".json", ".yaml"]

@@ -26,10 +26,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("libcosimpy")
-
-from fmpy import extract, read_model_description  # noqa: E402
+import fmpy
+from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
