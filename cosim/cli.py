@@ -23,12 +23,6 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
-class Interrupted(UserError):
-    """Ctrl-C during a run: the results so far are kept."""
-
-    exit_code = 130
-
-
 def _tolerances(items: list[str]) -> dict:
     from cosim.compare import Tolerance
 
@@ -74,19 +68,11 @@ def _run_monolithic(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cosim.engine import CosimError
     from cosim.scenario.run import run_file, sidecar_path
 
     if args.monolithic:
         return _run_monolithic(args)
-    try:
-        meta = run_file(args.scenario, args.output, progress=False if args.quiet else None)
-    except CosimError as error:
-        # A failing component: one line (its log follows on stderr), the partial CSV stays.
-        raise UserError(" ".join(str(error).split("\n  log: ")[0].split())
-                        + f" (partial results kept in {getattr(error, 'cosim_csv', args.output)})") from error
-    except KeyboardInterrupt as interrupt:
-        raise Interrupted(f"interrupted (partial results kept in {getattr(interrupt, 'cosim_csv', args.output)})") from None
+    meta = run_file(args.scenario, args.output, progress=False if args.quiet else None)
     print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
           f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
     print(f"{sidecar_path(Path(meta['csv']))}")

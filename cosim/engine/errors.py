@@ -45,9 +45,14 @@ class ComponentError(CosimError):
         """The same error with the simulation time filled in."""
         return ComponentError(self.component, self.function, self.detail, time, self.log)
 
-    def _render(self) -> str:
+    @property
+    def summary(self) -> str:
+        """The error on one line, without the captured log."""
         when = "" if self.time is None else f" at t={self.time:.9g} s"
-        text = f"component '{self.component}' failed in {self.function}{when}: {self.detail}"
+        return " ".join(f"component '{self.component}' failed in {self.function}{when}: {self.detail}".split())
+
+    def _render(self) -> str:
+        text = self.summary
         if self.log:
             text += "\n  log: " + "\n  log: ".join(self.log)
         return text

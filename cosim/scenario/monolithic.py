@@ -88,11 +88,11 @@ class MonolithicSystem:
             raise MonolithicError("the monolithic reference integrates the project's Modelica models; "
                                   "it cannot use explicit FMU files (fmus:)")
         self.scenario = scenario
-        self.leg = LegComponent(scenario)
+        self.drive, self.muscle = _Model.load("MotorDrive"), _Model.load("Muscle")
+        self.leg = LegComponent(scenario, {v.name: v.start for v in self.muscle.numerics.model.variables})
         self.simulator, self.controller = self.leg.simulator, self.leg.controller
         self.used = [MUSCLES.index(m) for m in scenario.used_muscles]
         n = len(self.used)
-        self.drive, self.muscle = _Model.load("MotorDrive"), _Model.load("Muscle")
         x0 = self.leg.initial_cable_positions()[0]
         defaults = {v.name: v.start for v in self.drive.numerics.model.variables}
         drive_values = [drive_start_values(scenario, m, float(x0[k]), defaults)

@@ -16,12 +16,27 @@ import time
 from pathlib import Path
 
 import cosim
-from cosim.engine import CsvWriter, Execution, ProgressBar, Recorder
+from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ProgressBar, Recorder
+from cosim.errors import UserError
 
 from .loader import load_built
 from .system import algorithm
 
 PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
+
+
+class RunFailed(UserError):
+    """A run stopped by a component error; the CSV and the sidecar keep what was recorded."""
+
+    def __init__(self, message: str, cause: CosimError):
+        super().__init__(message)
+        self.cause = cause
+
+
+class RunInterrupted(UserError):
+    """Ctrl-C during a run; the results so far are kept."""
+
+    exit_code = 130
 
 
 def versions() -> dict[str, str]:
@@ -44,8 +59,9 @@ def sidecar_path(csv: Path) -> Path:
 
 
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None) -> dict:
-    """Run the scenario file; return the sidecar's content. Re-raises a run failure after
-    writing the sidecar (status "ended early: ...")."""
+    """Run the scenario file; return the sidecar's content. A component error or Ctrl-C
+    ends the run with RunFailed / RunInterrupted, after the sidecar (status "ended early: ...")
+    and the partial CSV are written."""
     scenario_file = Path(scenario_file)
     scenario, built, text = load_built(scenario_file)
     csv = Path(output) if output is not None else default_output(scenario.name)
@@ -87,10 +103,11 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     meta["wall_time_s"] = wall
     meta["real_time_factor"] = (end_time - sim.start_time) / wall if wall > 0 else None
     sidecar_path(csv).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    if isinstance(failure, KeyboardInterrupt):
+        raise RunInterrupted(f"interrupted (partial results kept in {csv})") from None
+    if isinstance(failure, CosimError):
+        raise RunFailed(f"{failure.summary if isinstance(failure, ComponentError) else failure} "
+                        f"(partial results kept in {csv})", failure) from failure
     if failure is not None:
-        try:
-            failure.cosim_csv = str(csv)  # where the partial results are, for the CLI
-        except AttributeError:
-            pass
         raise failure
     return meta

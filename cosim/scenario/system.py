@@ -118,16 +118,18 @@ def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
 # -- the leg component ----------------------------------------------------------------------
 
 
-def leg_models(s: Scenario) -> tuple[LegParameters, GaitParameters, ControlParameters]:
+def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParameters, GaitParameters, ControlParameters]:
+    """The leg's typed parameters from the scenario; the controller's static muscle law uses
+    the Muscle model's own parameter values (``muscle_defaults``, name -> value) under the
+    scenario's overrides, so it cannot drift from the FMU."""
     lp = s.leg_parameters
     params = LegParameters(m1=lp.m1, m2=lp.m2, l1=lp.l1, l2=lp.l2, r=lp.r,
                            body_mass=lp.body_mass, gravity=lp.gravity)
     g = s.gait
     gait = GaitParameters(step_length=g.step_length, step_period=s.step_period, clearance=g.clearance,
                           hip_height=g.hip_height, n_steps=s.n_steps)
-    K = s.muscle.get("K", 3000.0)
-    K3 = s.muscle.get("K3", 0.0)
-    K_tendon = s.muscle.get("K_tendon", 1e5)
+    muscle = {**muscle_defaults, **s.muscle}
+    K, K3, K_tendon = muscle["K"], muscle["K3"], muscle["K_tendon"]
     control = ControlParameters(
         kp=s.control.kp, kd=s.control.kd,
         distribution=DistributionParameters(method=s.distribution, pretension=tuple(s.co_contraction),
@@ -190,11 +192,11 @@ class LegComponent(PythonComponent):
     compensates the scenario's `compensated` pushes as a known force (eq. 12); the force
     that actually acts is the F_ext_x/z input, set by engine events."""
 
-    def __init__(self, scenario: Scenario, name: str = "leg") -> None:
+    def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], name: str = "leg") -> None:
         self.scenario = scenario
         self.VARIABLES = leg_variables(scenario)
         super().__init__(name)
-        self.params, self.gait, self.control = leg_models(scenario)
+        self.params, self.gait, self.control = leg_models(scenario, muscle_defaults)
         self._M = moment_arms(self.params.r)
         legs = scenario.legs
         used = [MUSCLES.index(m) for m in scenario.used_muscles]
@@ -390,9 +392,10 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     models = fmu_paths(s, base)
     probe = FmuComponent(models.drive, "probe_drive")
     _check_parameters(probe, s.motor, "motor")
-    _check_parameters(FmuComponent(models.muscle, "probe_muscle"), s.muscle, "muscle")
+    muscle_probe = FmuComponent(models.muscle, "probe_muscle")
+    _check_parameters(muscle_probe, s.muscle, "muscle")
     try:
-        leg = LegComponent(s)
+        leg = LegComponent(s, {name: v.start for name, v in muscle_probe.variables.items()})
     except UnreachableError as error:
         raise ModelError(("gait",), str(error)) from None
     except ValueError as error:  # a leg, gait or control parameter the leg model rejects

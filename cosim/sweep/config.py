@@ -34,7 +34,9 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 
+from cosim.engine import ComponentError
 from cosim.scenario import loader
+from cosim.scenario.run import RunFailed
 from cosim.scenario.loader import ScenarioError
 from cosim.scenario.schema import Scenario, semantic_errors
 
@@ -373,6 +375,8 @@ def _v_max(drive_fmu: str | Path) -> float:
 
 
 def one_line(error: BaseException) -> str:
-    """'Type: message' on one line; an FMU's captured log is left out."""
-    text = str(error).split("\n  log: ")[0]
+    """'Type: message' on one line (a failed run: its cause); an FMU's captured log is left out."""
+    if isinstance(error, RunFailed):
+        error = error.cause
+    text = error.summary if isinstance(error, ComponentError) else str(error)
     return " ".join(f"{type(error).__name__}: {text}".split())
