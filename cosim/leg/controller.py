@@ -108,10 +108,6 @@ class Controller:
         self._distributors = {phase: distributor(phase, params, control.distribution) for phase in Phase}
         self._plans: dict[tuple[Phase, int], list[_PlanPoint]] = {}  # see `_plan`
 
-    def phase(self, leg: int, t: float) -> Phase:
-        """Phase of `leg` at time t (s)."""
-        return Phase.STANCE if stance_leg(self.gait, step_index(self.gait, t)) == leg else Phase.SWING
-
     def _task(self, phase: Phase, k: int, t: float) -> tuple[Point, Vec2]:
         """The chain's tip path point at time t of step k (relative to its base) and the
         base acceleration (m/s^2): the stance leg carries the hip, the swing leg hangs

@@ -8,6 +8,7 @@ The YAML is composed into nodes first so that each key path keeps its line numbe
 from __future__ import annotations
 
 import re
+import types
 from pathlib import Path
 from typing import Any, Union, get_args, get_origin
 
@@ -28,14 +29,14 @@ class ScenarioError(UserError):
 Path_ = tuple  # a YAML key path: str keys and int list indices
 
 
-def _format_path(path: Path_) -> str:
+def format_path(path: Path_) -> str:
     text = ""
     for part in path:
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text or "(top level)"
 
 
-class _Document:
+class Document:
     """Data of a YAML file plus the line of every key path (value line and key line)."""
 
     def __init__(self, file: Path, text: str) -> None:
@@ -84,7 +85,7 @@ class _Document:
             path = path[:-1]
 
     def error(self, path: Path_, message: str, key: bool = False) -> ScenarioError:
-        return ScenarioError(f"{self.file}:{self.line(path, key)}: {_format_path(path)}: {message}")
+        return ScenarioError(f"{self.file}:{self.line(path, key)}: {format_path(path)}: {message}")
 
 
 def _model_at(path: Path_) -> type[BaseModel] | None:
@@ -92,7 +93,7 @@ def _model_at(path: Path_) -> type[BaseModel] | None:
     model: Any = Scenario
     for part in path:
         if isinstance(part, int) or not (isinstance(model, type) and issubclass(model, BaseModel)):
-            model = _unwrap(model, part)
+            model = _unwrap(model)
             continue
         field = model.model_fields.get(part)
         if field is None:
@@ -104,14 +105,14 @@ def _model_at(path: Path_) -> type[BaseModel] | None:
 
 def strip_optional(annotation: Any) -> Any:
     """Optional[X] -> X."""
-    if get_origin(annotation) in (Union, getattr(__import__("types"), "UnionType", Union)):
+    if get_origin(annotation) in (Union, types.UnionType):
         args = [a for a in get_args(annotation) if a is not type(None)]
         if len(args) == 1:
             return args[0]
     return annotation
 
 
-def _unwrap(annotation: Any, part: Any) -> Any:
+def _unwrap(annotation: Any) -> Any:
     """Element type of tuple[X, ...] / list[X] / dict[K, X]."""
     annotation = strip_optional(annotation)
     args = get_args(annotation)
@@ -120,7 +121,8 @@ def _unwrap(annotation: Any, part: Any) -> Any:
     return strip_optional(args[-1] if get_origin(annotation) is dict else args[0])
 
 
-def _message(error: dict, doc: _Document) -> tuple[Path_, str, bool]:
+def error_message(error: dict) -> tuple[Path_, str, bool]:
+    """(key path, message, whether the key itself is at fault) of one pydantic error."""
     loc = tuple(p for p in error["loc"])
     kind = error["type"]
     given = error.get("input")
@@ -145,39 +147,43 @@ def _message(error: dict, doc: _Document) -> tuple[Path_, str, bool]:
     return loc, text, False
 
 
-def parse(text: str, file: Path | str = "<scenario>") -> tuple[Scenario, _Document]:
+def parse(text: str, file: Path | str = "<scenario>") -> tuple[Scenario, Document]:
     """Validate YAML text; raise ScenarioError (one line) on the first mistake."""
-    doc = _Document(Path(file), text)
+    doc = Document(Path(file), text)
     if not isinstance(doc.data, dict):
         raise doc.error((), f"expected a mapping of keys, got {type(doc.data).__name__}")
-    try:
-        scenario = Scenario.model_validate(doc.data)
-    except ValidationError as errors:
-        first = min(errors.errors(), key=lambda e: doc.line(tuple(e["loc"])))
-        path, message, key = _message(first, doc)
-        raise doc.error(path, message, key) from None
-    for path, message in semantic_errors(scenario):
-        raise doc.error(path, message)
+    scenario, path, message, key = validate(doc.data, doc.line)
+    if scenario is None:
+        raise doc.error(path, message, key)
     return scenario, doc
 
 
-def load(file: str | Path, check_models: bool = True) -> Scenario:
-    """Read and validate a scenario file. With `check_models`, also build (or locate) the
-    FMUs and check the parameter overrides and the requested outputs against them."""
+def validate(data: dict, line=None) -> tuple[Scenario | None, Path_, str, bool]:
+    """(Scenario, (), "", False), or (None, key path, message, whether the key itself is at
+    fault) for the first mistake; ``line(path)`` orders pydantic's errors as in the file."""
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as errors:
+        listed = errors.errors()
+        first = min(listed, key=lambda e: line(tuple(e["loc"]))) if line else listed[0]
+        return (None, *error_message(first))
+    for path, message in semantic_errors(scenario):
+        return None, tuple(path), message, False
+    return scenario, (), "", False
+
+
+def read(file: str | Path) -> str:
+    """The text of a scenario (or sweep) file; a missing or unreadable file is a ScenarioError."""
     file = Path(file)
     try:
-        text = file.read_text(encoding="utf-8")
+        return file.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ScenarioError(f"{file}: no such scenario file") from None
+        raise ScenarioError(f"{file}: no such file") from None
     except OSError as error:
         raise ScenarioError(f"{file}: cannot read: {error.strerror}") from None
-    scenario, doc = parse(text, file)
-    if check_models:
-        check(scenario, doc)
-    return scenario
 
 
-def check(scenario: Scenario, doc: _Document):
+def check(scenario: Scenario, doc: Document):
     """Build the system once to check names against the models; returns the `Built`."""
     from .system import ModelError, build
 
@@ -188,11 +194,7 @@ def check(scenario: Scenario, doc: _Document):
 
 
 def load_built(file: str | Path):
-    """(Scenario, Built system) of a scenario file, every mistake as ScenarioError."""
-    file = Path(file)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{file}: no such scenario file") from None
+    """(Scenario, Built system, file text) of a scenario file, every mistake as ScenarioError."""
+    text = read(file)
     scenario, doc = parse(text, file)
     return scenario, check(scenario, doc), text

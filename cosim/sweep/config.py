@@ -26,7 +26,7 @@ import hashlib
 import itertools
 import json
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
@@ -37,8 +37,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, Validatio
 from cosim.engine import ComponentError
 from cosim.scenario import loader
 from cosim.scenario.run import RunFailed
-from cosim.scenario.loader import ScenarioError
-from cosim.scenario.schema import Scenario, semantic_errors
+from cosim.scenario.schema import Scenario
 
 from .metrics import METRICS
 
@@ -121,7 +120,6 @@ class Plan:
     fmus: dict[str, str]
     v_max_default: float
     scheduler: str | None = None
-    axis_keys: tuple[str, ...] = field(default=())
 
     @property
     def runs_dir(self) -> Path:
@@ -156,7 +154,7 @@ def check_key(path: tuple, data: Any) -> str | None:
     if not path:
         return "is empty (expected a key path such as muscle.K)"
     for depth, part in enumerate(path):
-        where = loader._format_path(path[:depth])
+        where = loader.format_path(path[:depth])
         annotation = loader.strip_optional(annotation)
         origin = get_origin(annotation)
         if isinstance(annotation, type) and issubclass(annotation, BaseModel):
@@ -241,7 +239,7 @@ def combinations(sweep: Sweep, doc) -> list[dict[str, Any]]:
 # -- loading ---------------------------------------------------------------------------------
 
 
-def _validation_message(errors: ValidationError, doc) -> tuple[tuple, str, bool]:
+def _validation_message(errors: ValidationError, doc: loader.Document) -> tuple[tuple, str, bool]:
     """The first pydantic error of the sweep file as (key path, message, at the key)."""
     def yaml_path(loc):  # drop the union tag pydantic puts after axes.<key>
         loc = tuple(loc)
@@ -256,30 +254,7 @@ def _validation_message(errors: ValidationError, doc) -> tuple[tuple, str, bool]
     if first["type"] == "list_type" and loc[:1] == ("axes",):
         return loc, (f"{first.get('input')!r}: expected a list of values or {{start, stop, num}} "
                      "or {start, stop, step}"), False
-    path, message, key = loader._message(dict(first, loc=loc), doc)
-    return path, message, key
-
-
-def _scenario_error(scenario_data: dict) -> tuple[Scenario | None, tuple, str]:
-    """Validate generated scenario data: (Scenario or None, error key path, message)."""
-    try:
-        scenario = Scenario.model_validate(scenario_data)
-    except ValidationError as errors:
-        first = errors.errors()[0]
-        path, message, _ = loader._message(first, None)
-        return None, tuple(path), message
-    for path, message in semantic_errors(scenario):
-        return None, tuple(path), message
-    return scenario, (), ""
-
-
-def _read(file: Path) -> str:
-    try:
-        return file.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{file}: no such sweep file") from None
-    except OSError as error:
-        raise ScenarioError(f"{file}: cannot read: {error.strerror}") from None
+    return loader.error_message(dict(first, loc=loc))
 
 
 def load(file: str | Path, output: str | Path | None = None, check_models: bool = True) -> Plan:
@@ -289,7 +264,7 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
     from cosim.scenario.system import ModelError, build, fmu_paths
 
     file = Path(file)
-    doc = loader._Document(file, _read(file))
+    doc = loader.Document(file, loader.read(file))
     if not isinstance(doc.data, dict):
         raise doc.error((), f"expected a mapping of keys, got {type(doc.data).__name__}")
     try:
@@ -325,9 +300,9 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
         data = copy.deepcopy(base_data)
         for key, value in params.items():
             set_key(data, paths[key], value)
-        scenario, path, message = _scenario_error(data)
+        scenario, path, message, _ = loader.validate(data)
         if scenario is None:
-            runs.append(Run(params, None, _hash_params(params), "invalid", f"{loader._format_path(path)}: {message}"))
+            runs.append(Run(params, None, _hash_params(params), "invalid", f"{loader.format_path(path)}: {message}"))
             continue
         run = Run(params, scenario, run_id(scenario))
         if check_models:
@@ -343,7 +318,7 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
         folder = Path("out") / "sweeps" / name
     return Plan(file=file, name=name, sweep=sweep, base_file=base_file, output=folder.resolve(), runs=runs,
                 metrics=tuple(sweep.metrics or METRICS), fmus=fmus, v_max_default=_v_max(models.drive),
-                scheduler=sweep.scheduler, axis_keys=tuple(sweep.axes))
+                scheduler=sweep.scheduler)
 
 
 def _hash_params(params: dict) -> str:
@@ -361,7 +336,7 @@ def _check_models(scenario, fmus, base_dir, paths, doc, build, ModelError) -> tu
         for key, path in paths.items():
             if tuple(error.path) == path:
                 raise doc.error(("axes", key), error.message, key=True) from None
-        return "invalid", f"{loader._format_path(error.path)}: {error.message}"
+        return "invalid", f"{loader.format_path(error.path)}: {error.message}"
     except Exception as error:  # noqa: BLE001 - the leg model's own checks (ValueError, ...)
         return "invalid", one_line(error)
     return "pending", ""

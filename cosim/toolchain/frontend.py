@@ -110,7 +110,7 @@ class _GraphReader:
     """Turns rumoca's node table into trees. Builtins and conditionals take their operands
     from one shared operand list, consumed in node order."""
 
-    def __init__(self, dae: dict, path: Path, text: str):
+    def __init__(self, dae: dict, path: Path):
         expressions = dae["storage"]["expressions"]
         self.nodes = expressions["nodes"]
         self.provenance = expressions["provenance"]
@@ -251,7 +251,7 @@ def load(path: Path, model: str | None = None) -> FlatModel:
         message = _first_line(str(exc)).removeprefix(f"{name} could not be compiled: ")
         raise ModelicaError(path, _locate(text, message), None, message) from None
     dae = compiled.to_dict(stage="dae")
-    reader = _GraphReader(dae, path, text)
+    reader = _GraphReader(dae, path)
     storage = dae["storage"]
     variables = []
     for raw in storage["variables"]:

@@ -47,7 +47,7 @@ def _unit_definitions(names: set[str]) -> ET.Element:
     return element
 
 
-def _attributes(entry: LayoutEntry, fmi3: bool) -> tuple[dict, dict]:
+def _attributes(entry: LayoutEntry) -> tuple[dict, dict]:
     """(variable attributes, type attributes); FMI 3 puts both on one element."""
     variable = {"name": entry.name, "valueReference": str(entry.value_reference)}
     if entry.description:
@@ -106,7 +106,7 @@ def model_description(model_name: str, description: str, token: str, layout: lis
         ET.SubElement(variables, "Float64", name="time", valueReference=str(len(layout)), causality="independent",
                       variability="continuous", description="Simulation time", unit="s")
     for entry in layout:
-        variable, typed = _attributes(entry, fmi3)
+        variable, typed = _attributes(entry)
         if fmi3:
             ET.SubElement(variables, "Float64", {**variable, **typed})
         else:

@@ -7,7 +7,7 @@ import pydantic
 import pytest
 
 from cosim.cli import main
-from cosim.scenario.loader import load, parse
+from cosim.scenario.loader import load_built, parse
 from cosim.scenario.schema import STANCE_MUSCLES, Scenario
 
 GOOD = """\
@@ -107,7 +107,7 @@ def test_run_reports_scenario_errors_too(tmp_path, capsys):
 
 def test_missing_scenario_file(tmp_path, capsys):
     assert main(["validate", str(tmp_path / "none.yaml")]) == 2
-    assert "no such scenario file" in capsys.readouterr().err
+    assert "no such file" in capsys.readouterr().err
 
 
 def test_defaults_are_the_papers():
@@ -123,7 +123,7 @@ def test_defaults_are_the_papers():
 def test_shipped_scenarios_validate(capsys):
     root = Path(__file__).resolve().parents[2] / "scenarios"
     for name in ("stance", "stance_push", "walking_push", "co_contraction"):
-        scenario = load(root / f"{name}.yaml")
+        scenario, _, _ = load_built(root / f"{name}.yaml")
         assert scenario.name == name
         assert main(["validate", str(root / f"{name}.yaml")]) == 0
 
