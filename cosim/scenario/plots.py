@@ -12,7 +12,6 @@ Only columns present in the CSV are drawn; a figure with nothing to draw is skip
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -275,7 +274,3 @@ def plot_results(csv: str | Path, folder: str | Path | None = None) -> list[Path
         (out / "NOTE.txt").write_text(note + "\n", encoding="utf-8")
     return written
 
-
-def sidecar(csv: Path) -> dict | None:
-    path = csv.with_name(csv.name + ".json")
-    return json.loads(path.read_text()) if path.exists() else None

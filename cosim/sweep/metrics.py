@@ -93,8 +93,3 @@ def compute(table: pd.DataFrame, push_start: float, v_max: float, names=METRICS)
         "saturation_time_s": lambda: saturation_time(table, v_max),
     }
     return {name: functions[name]() for name in names}
-
-
-def read_results(csv) -> pd.DataFrame:
-    """A results CSV of `cosim run` (comment lines of an early end skipped)."""
-    return pd.read_csv(csv, comment="#")

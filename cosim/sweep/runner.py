@@ -23,6 +23,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from cosim.compare import read_results
+from cosim.scenario.run import sidecar_path
+
 from . import metrics as metrics_
 from .config import Plan, Run, one_line, run_yaml
 
@@ -31,14 +34,10 @@ def csv_path(folder: Path, run: str) -> Path:
     return Path(folder) / f"{run}.csv"
 
 
-def sidecar_of(csv: Path) -> Path:
-    return csv.with_name(csv.name + ".json")
-
-
 def is_done(folder: Path, run: str) -> bool:
     csv = csv_path(folder, run)
     try:
-        return csv.exists() and json.loads(sidecar_of(csv).read_text(encoding="utf-8")).get("status") == "completed"
+        return csv.exists() and json.loads(sidecar_path(csv).read_text(encoding="utf-8")).get("status") == "completed"
     except (OSError, ValueError):
         return False
 
@@ -68,7 +67,7 @@ def run_task(task: dict) -> dict:
     except Exception as error:  # noqa: BLE001 - reported with the run's parameters
         result.update(status="failed", error=one_line(error))
     else:
-        table = metrics_.read_results(csv)
+        table = read_results(csv)
         result["metrics"] = metrics_.compute(table, task["push_start"], task["v_max"], task["metrics"])
     result["wall_time_s"] = time.perf_counter() - start
     return result
@@ -97,7 +96,7 @@ def _tasks(plan: Plan) -> tuple[dict[str, dict], dict[str, dict]]:
         if run.status != "pending" or run.id in todo or run.id in reused:
             continue
         if is_done(plan.runs_dir, run.id):
-            table = metrics_.read_results(csv_path(plan.runs_dir, run.id))
+            table = read_results(csv_path(plan.runs_dir, run.id))
             reused[run.id] = {"id": run.id, "status": "completed", "error": "", "reused": True,
                               "metrics": metrics_.compute(table, push_start(run), v_max(run, plan.v_max_default),
                                                           plan.metrics)}
