@@ -69,7 +69,8 @@ class Component(Protocol):
 class PythonComponent:
     """Base for components written in Python.
 
-    A subclass declares ``VARIABLES`` and implements ``step``. All values, including
+    A subclass declares ``VARIABLES`` (or passes ``variables`` when they depend on its
+    configuration) and implements ``step``. All values, including
     internal state declared as LOCAL variables, live in the float64 array ``self.values``
     (use ``self.index(name)`` once, in ``__init__``, to address it), so saving the state is
     copying that array. Outputs that depend directly on inputs are computed in
@@ -82,17 +83,17 @@ class PythonComponent:
     max_input_derivative_order: ClassVar[int] = 0
     can_save_state: ClassVar[bool] = True
 
-    def __init__(self, name: str, start_values: Mapping[str, float] | None = None) -> None:
+    def __init__(self, name: str, start_values: Mapping[str, float] | None = None,
+                 variables: tuple[Variable, ...] | None = None) -> None:
+        declared = self.VARIABLES if variables is None else variables
         self.name = name
-        self.variables = {v.name: v for v in self.VARIABLES}
-        self._positions = {v.name: i for i, v in enumerate(self.VARIABLES)}
-        self._start = np.array(
-            [0.0 if v.start is None else v.start for v in self.VARIABLES], dtype=float
-        )
+        self.variables = {v.name: v for v in declared}
+        self._positions = {v.name: i for i, v in enumerate(declared)}
+        self._start = np.array([0.0 if v.start is None else v.start for v in declared], dtype=float)
         for variable, value in (start_values or {}).items():
             self._start[self.index(variable)] = value
         self.values = self._start.copy()
-        self.input_derivatives = np.zeros((self.max_input_derivative_order, len(self.VARIABLES)))
+        self.input_derivatives = np.zeros((self.max_input_derivative_order, len(declared)))
         self._outputs_stale = True
 
     def index(self, name: str) -> int:

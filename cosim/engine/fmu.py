@@ -139,6 +139,11 @@ class FmuComponent:
         self._time = 0.0
         self._unbind()
 
+    @property
+    def start_values(self) -> dict[str, float]:
+        """The start values the component applies before initialisation (name -> value)."""
+        return dict(self._start_values)
+
     # -- variables ------------------------------------------------------------------------
 
     def resolve(self, names: Sequence[str], buffer: np.ndarray | None = None) -> FmuHandle:

@@ -194,8 +194,7 @@ class LegComponent(PythonComponent):
 
     def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], name: str = "leg") -> None:
         self.scenario = scenario
-        self.VARIABLES = leg_variables(scenario)
-        super().__init__(name)
+        super().__init__(name, variables=leg_variables(scenario))
         self.params, self.gait, self.control = leg_models(scenario, muscle_defaults)
         self._M = moment_arms(self.params.r)
         legs = scenario.legs
@@ -308,9 +307,8 @@ class LegComponent(PythonComponent):
     def set_state(self, state) -> None:
         values, y, t, k, stance, foot = state
         s = self.simulator
-        np.copyto(self.values, values)
+        super().set_state(values)
         s.y, s.time, s.step_index, s.stance, s.foot = y.copy(), t, k, stance, foot.copy()
-        self._outputs_stale = True
 
 
 # -- FMUs and the system ---------------------------------------------------------------------

@@ -36,10 +36,11 @@ def test_system_wiring_and_drive_start():
     assert len(built.system.links) == 8 * 5
     assert [v for v in built.system.unconnected_inputs()] == ["leg.F_ext_x", "leg.F_ext_z"]
     drive = built.system.components[1]
-    start = drive._start_values
+    start = drive.start_values
     assert start["Kp"] == 5e4 and start["Kd"] == 1e3  # paper's 50 V/mm, 1 V.s/mm
     x0 = built.leg.initial_cable_positions()[0, 0]
-    assert start["motor.phi"] == pytest.approx(x0 * 26 / 0.01)
+    gear = {name: drive.variables[name].start for name in ("ratio", "r_drum")}
+    assert start["motor.phi"] == pytest.approx(x0 * gear["ratio"] / gear["r_drum"])  # cable starts at x0
     walking, _ = parse("name: w\nleg: walking\n")
     names = [c.name for c in build(walking).system.components]
     assert "drive_left_e1" in names and "muscle_right_e5" in names and len(names) == 1 + 36

@@ -109,23 +109,24 @@ def test_motor_drive_tracks_a_position_step_under_load(fmu_dir):
     assert start[1, 2] > p["V_max"] and start[1, 1] == p["V_max"]  # the step saturates the drive at first
 
 
-def test_direct_feedthrough_outputs_follow_their_inputs_without_a_step(fmu_dir):
+def test_direct_feedthrough_outputs_follow_their_inputs_without_a_step(fmu_dir, fmi_version):
     """An output declared to depend on an input is recomputed when the input is set, both in
     initialisation mode and between steps (masters iterate on these values)."""
     from tests.toolchain.stepping import get_values, open_fmu, set_values
 
     slave, vrs = open_fmu(fmu_dir / "MotorDrive.fmu")
     set_values(slave, vrs, {"x_ref": 1e-3})
-    if hasattr(slave, "setupExperiment"):
+    if fmi_version == 2:
         slave.setupExperiment(startTime=0.0)
         slave.enterInitializationMode()
     else:
         slave.enterInitializationMode(startTime=0.0)
-    kp = parameters(fmu_dir / "MotorDrive.fmu")["Kp"]
-    assert get_values(slave, vrs, ["V_demand", "V"]) == [kp * 1e-3, 24.0]
+    p = parameters(fmu_dir / "MotorDrive.fmu")
+    assert p["Kp"] * 1e-3 > p["V_max"]  # the demand saturates
+    assert get_values(slave, vrs, ["V_demand", "V"]) == [p["Kp"] * 1e-3, p["V_max"]]
     slave.exitInitializationMode()
     set_values(slave, vrs, {"x_ref": 2e-4})
-    assert get_values(slave, vrs, ["V_demand", "V"]) == pytest.approx([kp * 2e-4, kp * 2e-4], rel=1e-12)
+    assert get_values(slave, vrs, ["V_demand", "V"]) == pytest.approx([p["Kp"] * 2e-4, p["Kp"] * 2e-4], rel=1e-12)
     slave.terminate()
     slave.freeInstance()
 
