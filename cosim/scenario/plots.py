@@ -214,7 +214,11 @@ def stick_figure(df, out, events, snapshots: int = 9):
     need = ["leg.hip_x", "leg.hip_z"] + [f"leg.{p}{c}" for p in sides for c in ("knee_x", "knee_z", "ankle_x", "ankle_z")]
     if not all(c in df for c in need):
         return None
-    fig, ax = plt.subplots(figsize=(11, 4.5))
+    xs = df[[c for c in need if c.endswith("_x")]].to_numpy()
+    x_low, x_high = float(np.nanmin(xs)) - 0.05, float(np.nanmax(xs)) + 0.05
+    z_high = float(df["leg.hip_z"].max()) + 0.07
+    width = min(14.0, max(6.0, 4.2 * (x_high - x_low) / (z_high + 0.03)))  # equal axis scales
+    fig, ax = plt.subplots(figsize=(width, 5.2))
     rows = np.linspace(0, len(df) - 1, snapshots).astype(int)
     cmap = plt.get_cmap("viridis")
     colours = {"": None, "left_": "tab:blue", "right_": "tab:orange"}
@@ -229,13 +233,14 @@ def stick_figure(df, out, events, snapshots: int = 9):
         ax.annotate(f"{r['time']:.2f} s", (r["leg.hip_x"], r["leg.hip_z"]), textcoords="offset points",
                     xytext=(0, 6 + 9 * (k % 2)), ha="center", fontsize=7)
     ax.axhline(0, color="k", lw=1)
-    ax.set_ylim(-0.03, float(df["leg.hip_z"].max()) + 0.07)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlim(x_low, x_high)
+    ax.set_ylim(-0.03, z_high)
+    ax.set_aspect("equal", adjustable="box")  # keep the limits: the ground stays in view
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
     ax.set_title("Leg snapshots (hip - knee - ankle)", fontsize=10)
     if len(sides) > 1:
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "stick_figure.png", dpi=110)
