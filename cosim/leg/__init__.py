@@ -23,10 +23,30 @@ Conventions (equation numbers are the paper's):
   knee (hamstrings), e5 flexes the knee and plantar-flexes the ankle (gastrocnemius).
 - Distribution: stance drives (ankle, knee) with (T4, T2, T5), swing (hip, knee) with
   (T1, T2, T3); the other pairs hold only their pretension (`distribution`).
+- The biped (`biped`, `biped_simulator`, `contact`): one planar tree of trunk, thighs,
+  shanks and feet, 9 coordinates, compliant heel/toe ground contact and joint end stops.
 - Walking: step k in [k T, (k+1) T], leg k % 2 stands on foothold k L; instantaneous
   double support; time-based phase switch with an inelastic touchdown (`simulator`).
 """
 
+from .biped import (
+    COORDINATES,
+    JOINTS,
+    POINTS,
+    BipedParameters,
+    ContactParameters,
+    JointLimits,
+    bias_forces,
+    energy,
+    foot_angle,
+    foot_angle_jacobian,
+    point_bias_acceleration,
+    point_jacobian,
+    points,
+    standing_pose,
+)
+from .biped import mass_matrix as biped_mass_matrix
+from .biped_simulator import OBSERVATION, BipedSimulator
 from .controller import ControlParameters, Controller, LegCommand, Report
 from .distribution import METHODS, Distribution, DistributionParameters, distribute
 from .dynamics import (
@@ -67,6 +87,9 @@ from .simulator import Simulator
 from .trajectory import GaitParameters, PathPoint, hip, stance_target, step_index, swing_foot, swing_target
 
 __all__ = [
+    "COORDINATES", "JOINTS", "OBSERVATION", "POINTS", "BipedParameters", "BipedSimulator",
+    "ContactParameters", "JointLimits", "bias_forces", "biped_mass_matrix", "energy", "foot_angle",
+    "foot_angle_jacobian", "point_bias_acceleration", "point_jacobian", "points", "standing_pose",
     "ANKLE", "HIP", "KNEE", "METHODS", "MUSCLES", "TORQUE_MAP",
     "Chain", "ControlParameters", "Controller", "Distribution", "DistributionParameters",
     "GaitParameters", "LegCommand", "LegParameters", "LegState", "MuscleParameters",

@@ -1,0 +1,300 @@
+"""Forward simulation of the biped on compliant ground (`biped`, `contact`).
+
+State (q, qd) (9 + 9). One `BipedSimulator.step(h, tau, F_ext)` advances a communication
+step h (s) with the joint torques tau (N m) and the external hip force F_ext (N, world)
+held, in `substeps` equal substeps of
+
+- "implicit" (default): linearly implicit Euler on the stiff forces. The contact and
+  end-stop forces f_s(q, qd) enter linearised at the substep's end,
+  (M - dt D - dt^2 K) dv = dt (f - h + dt K qd), D = df_s/dqd, K = df_s/dq (through the
+  points' Jacobians: D = sum J^T dF/dv J), then qd += dv, q += dt qd;
+- "rk4": classical Runge-Kutta on everything (explicit; for the measurement that chose
+  the default, README "The biped").
+
+After each step `observation` (layout `OBSERVATION`) holds what a researcher checks
+first: ground reaction force and centre of pressure per foot, contact state per point,
+the lowest point of any body, trunk pitch, energy, end-stop torques.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .biped import (
+    COORDINATES, CONTACT_POINTS, GRAVITY, JOINTS, N_DOF, POINT_INDEX, POINTS, BipedParameters,
+    _bias_forces, _energy, _frames, _mass_matrix, _point, _point_jacobian,
+)
+from .contact import _contact_force, _limit_torque, _stored_energy
+from .jit import kernel
+from .layout import Field, Layout
+
+METHODS = ("implicit", "rk4")
+IMPLICIT, RK4 = 0, 1
+DEFAULT_SUBSTEPS = 4
+"""Substeps of the default method per step (README "The biped": the measurement)."""
+HIP = POINT_INDEX["hip"]
+N_POINTS = len(POINTS)
+CONTACTS = tuple(POINTS[k] for k in CONTACT_POINTS)
+
+OBSERVATION = Layout([
+    Field("fx", "N", labels=("L", "R"), description="ground reaction force on the foot, forward"),
+    Field("fz", "N", labels=("L", "R"), description="ground reaction force on the foot, up"),
+    Field("cop", "m", labels=("L", "R"), description="centre of pressure x (world); nan without load"),
+    Field("friction_demand", "1", labels=("L", "R"), description="|fx| / fz; nan without load"),
+    Field("contact", "1", labels=CONTACTS, description="1 if the point is below the ground"),
+    Field("penetration", "m", labels=CONTACTS, description="depth below the ground (0 above)"),
+    Field("point_fx", "N", labels=CONTACTS),
+    Field("point_fz", "N", labels=CONTACTS),
+    Field("lowest_z", "m", description="height of the lowest named point of any body"),
+    Field("lowest_point", "1", description="index of that point in biped.POINTS"),
+    Field("pitch", "rad"),
+    Field("energy", "J", description="kinetic + gravitational + elastic (contact, end stops)"),
+    Field("limit_torque", "N m", labels=JOINTS, description="end-stop torque, 0 within the range"),
+])
+"""Layout of `BipedSimulator.observation`."""
+O_FX, O_FZ, O_COP, O_DEMAND = (OBSERVATION.offset(n) for n in ("fx", "fz", "cop", "friction_demand"))
+O_CONTACT, O_PENETRATION = OBSERVATION.offset("contact"), OBSERVATION.offset("penetration")
+O_POINT_FX, O_POINT_FZ = OBSERVATION.offset("point_fx"), OBSERVATION.offset("point_fz")
+O_LOWEST_Z, O_LOWEST_POINT = OBSERVATION.offset("lowest_z"), OBSERVATION.offset("lowest_point")
+O_PITCH, O_ENERGY, O_LIMIT = OBSERVATION.offset("pitch"), OBSERVATION.offset("energy"), OBSERVATION.offset("limit_torque")
+
+
+class BipedSimulator:
+    """The biped from state (q0, qd0) (`biped.COORDINATES`; qd0 = 0 by default) at t = 0."""
+
+    def __init__(self, params: BipedParameters, q0, qd0=None, substeps: int = DEFAULT_SUBSTEPS,
+                 method: str = "implicit") -> None:
+        if method not in METHODS:
+            raise ValueError(f"BipedSimulator: method must be one of {METHODS}, got {method!r}")
+        if substeps < 1:
+            raise ValueError(f"BipedSimulator: substeps must be >= 1, got {substeps}")
+        self.params, self.substeps, self.method = params, int(substeps), method
+        self.y = np.zeros(2 * N_DOF)
+        self.y[:N_DOF] = _vector(q0, "q0")
+        if qd0 is not None:
+            self.y[N_DOF:] = _vector(qd0, "qd0")
+        self.time = 0.0
+        self._work = _Workspace()
+        self.observation = np.zeros(OBSERVATION.size)
+        """The last observation (layout `OBSERVATION`), updated by `step`."""
+        self.observe()
+
+    @property
+    def q(self) -> np.ndarray:
+        """Generalised coordinates (view into the state)."""
+        return self.y[:N_DOF]
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Generalised velocities (view into the state)."""
+        return self.y[N_DOF:]
+
+    def step(self, h: float, tau, external_force=(0.0, 0.0)) -> np.ndarray:
+        """Advance by h (s) under joint torques tau (6, N m, `biped.JOINTS`) and the hip force
+        (N, world), both held; returns `observation`."""
+        w = self._work
+        _step(self.params.packed, self.y, np.ascontiguousarray(tau, dtype=float), float(external_force[0]),
+              float(external_force[1]), float(h), self.substeps, IMPLICIT if self.method == "implicit" else RK4,
+              w.frame, w.s, w.M, w.bias, w.acc, w.f, w.D, w.K, w.J, w.k)
+        self.time += h
+        return self.observe()
+
+    def observe(self) -> np.ndarray:
+        """Recompute `observation` at the current state and return it."""
+        w = self._work
+        _observe(self.params.packed, self.y, w.frame, w.s, w.J, self.observation)
+        return self.observation
+
+    def observed(self) -> dict[str, float | np.ndarray]:
+        """The observation by field name."""
+        return OBSERVATION.unpack(self.observation)
+
+    def limits_hit(self) -> tuple[str, ...]:
+        """The joints now pressing into an end stop."""
+        torque = self.observation[OBSERVATION.slice("limit_torque")]
+        return tuple(name for name, t in zip(JOINTS, torque) if t != 0.0)
+
+
+def _vector(x, name: str) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.shape != (N_DOF,):
+        raise ValueError(f"BipedSimulator: {name} must have the {N_DOF} entries {COORDINATES}, got shape {x.shape}")
+    return x
+
+
+class _Workspace:
+    """Arrays the kernels reuse from step to step."""
+
+    def __init__(self) -> None:
+        n = N_DOF
+        self.frame, self.s, self.acc = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        self.M, self.D, self.K = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+        self.bias, self.f = np.empty(n), np.empty(n)
+        self.J = np.empty((2, n))
+        self.k = np.empty((4, 2 * n))
+
+
+# -- kernels ---------------------------------------------------------------------------------
+
+
+@kernel
+def _solve(A: np.ndarray, b: np.ndarray) -> None:
+    """Solves A x = b in place (x into b, A destroyed): Gaussian elimination, partial pivoting."""
+    n = b.shape[0]
+    for c in range(n):
+        r = c
+        for i in range(c + 1, n):
+            if abs(A[i, c]) > abs(A[r, c]):
+                r = i
+        if r != c:
+            for j in range(c, n):
+                A[c, j], A[r, j] = A[r, j], A[c, j]
+            b[c], b[r] = b[r], b[c]
+        inv = 1.0 / A[c, c]
+        for i in range(c + 1, n):
+            m = A[i, c] * inv
+            if m != 0.0:
+                for j in range(c + 1, n):
+                    A[i, j] -= m * A[c, j]
+                b[i] -= m * b[c]
+    for c in range(n - 1, -1, -1):
+        acc = b[c]
+        for j in range(c + 1, n):
+            acc -= A[c, j] * b[j]
+        b[c] = acc / A[c, c]
+
+
+@kernel
+def _applied(p: np.ndarray, frame: np.ndarray, s: np.ndarray, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
+             fx: float, fz: float, J: np.ndarray, f: np.ndarray, D: np.ndarray, K: np.ndarray, linearise: bool) -> None:
+    """Generalised applied force f = S^T (tau + end stops) + J_hip^T F_ext + sum J_c^T F_c
+    (frames at q) and, if `linearise`, D = df/dqd, K = df/dq of the contact and end-stop
+    parts (the points' Jacobians taken as constant)."""
+    f[:3] = 0.0
+    for j in range(6):
+        t, dq, dqd = _limit_torque(p, j, q[3 + j], qd[3 + j])
+        f[3 + j] = tau[j] + t
+    if linearise:
+        D[:, :] = 0.0
+        K[:, :] = 0.0
+        for j in range(6):
+            t, dq, dqd = _limit_torque(p, j, q[3 + j], qd[3 + j])
+            K[3 + j, 3 + j] = dq
+            D[3 + j, 3 + j] = dqd
+    if fx != 0.0 or fz != 0.0:
+        _point_jacobian(p, frame, s, HIP, J)
+        for i in range(N_DOF):
+            f[i] += J[0, i] * fx + J[1, i] * fz
+    for point in CONTACT_POINTS:
+        z = _point(p, frame, point)[1]
+        if z >= 0.0:
+            continue
+        _point_jacobian(p, frame, s, point, J)
+        vx, vz = 0.0, 0.0
+        for i in range(N_DOF):
+            vx += J[0, i] * qd[i]
+            vz += J[1, i] * qd[i]
+        gx, gz, dx_z, dx_vx, dx_vz, dz_z, dz_vz = _contact_force(p, z, vx, vz)
+        if gz == 0.0:
+            continue
+        for i in range(N_DOF):
+            f[i] += J[0, i] * gx + J[1, i] * gz
+        if linearise:
+            for i in range(N_DOF):
+                # rows of dF/dv J and dF/dp J (dF/dx = 0: the ground is uniform)
+                dv0 = dx_vx * J[0, i] + dx_vz * J[1, i]
+                dv1 = dz_vz * J[1, i]
+                dp0 = dx_z * J[1, i]
+                dp1 = dz_z * J[1, i]
+                for r in range(N_DOF):
+                    D[r, i] += J[0, r] * dv0 + J[1, r] * dv1
+                    K[r, i] += J[0, r] * dp0 + J[1, r] * dp1
+
+
+@kernel
+def _acceleration(p, y, tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, out) -> None:
+    """dy/dt = (qd, qdd) into out (explicit forward dynamics)."""
+    q, qd = y[:N_DOF], y[N_DOF:]
+    _frames(p, q, frame, s)
+    _mass_matrix(p, frame, s, M)
+    _bias_forces(p, frame, s, qd, p[GRAVITY], acc, bias)
+    _applied(p, frame, s, q, qd, tau, fx, fz, J, f, D, K, False)
+    for i in range(N_DOF):
+        out[i] = qd[i]
+        out[N_DOF + i] = f[i] - bias[i]
+    _solve(M, out[N_DOF:])
+
+
+@kernel
+def _step(p, y, tau, fx, fz, h, substeps, method, frame, s, M, bias, acc, f, D, K, J, k) -> None:
+    """Advances the state y = (q, qd) in place by h (s) in `substeps` substeps of `method`."""
+    dt = h / substeps
+    n = 2 * N_DOF
+    for _ in range(substeps):
+        if method == IMPLICIT:
+            q, qd = y[:N_DOF], y[N_DOF:]
+            _frames(p, q, frame, s)
+            _mass_matrix(p, frame, s, M)
+            _bias_forces(p, frame, s, qd, p[GRAVITY], acc, bias)
+            _applied(p, frame, s, q, qd, tau, fx, fz, J, f, D, K, True)
+            rhs = k[0, :N_DOF]
+            for r in range(N_DOF):
+                kq = 0.0
+                for c in range(N_DOF):
+                    kq += K[r, c] * qd[c]
+                    M[r, c] -= dt * D[r, c] + dt * dt * K[r, c]
+                rhs[r] = dt * (f[r] - bias[r] + dt * kq)
+            _solve(M, rhs)
+            for i in range(N_DOF):
+                qd[i] += rhs[i]
+                q[i] += dt * qd[i]
+        else:
+            y0 = y.copy()
+            _acceleration(p, y0, tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, k[0])
+            _acceleration(p, y0 + 0.5 * dt * k[0], tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, k[1])
+            _acceleration(p, y0 + 0.5 * dt * k[1], tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, k[2])
+            _acceleration(p, y0 + dt * k[2], tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, k[3])
+            for i in range(n):
+                y[i] = y0[i] + dt / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+
+
+@kernel
+def _observe(p, y, frame, s, J, out) -> None:
+    """Fills `BipedSimulator.observation` (layout OBSERVATION) at state y."""
+    q, qd = y[:N_DOF], y[N_DOF:]
+    _frames(p, q, frame, s)
+    for leg in range(2):
+        out[O_FX + leg], out[O_FZ + leg] = 0.0, 0.0
+        moment = 0.0
+        for c in range(2):
+            m = 2 * leg + c
+            point = CONTACT_POINTS[m]
+            x, z = _point(p, frame, point)
+            _point_jacobian(p, frame, s, point, J)
+            vx, vz = 0.0, 0.0
+            for i in range(N_DOF):
+                vx += J[0, i] * qd[i]
+                vz += J[1, i] * qd[i]
+            gx, gz = _contact_force(p, z, vx, vz)[:2]
+            out[O_CONTACT + m] = 1.0 if z < 0.0 else 0.0
+            out[O_PENETRATION + m] = max(-z, 0.0)
+            out[O_POINT_FX + m], out[O_POINT_FZ + m] = gx, gz
+            out[O_FX + leg] += gx
+            out[O_FZ + leg] += gz
+            moment += x * gz
+        fzl = out[O_FZ + leg]
+        out[O_COP + leg] = moment / fzl if fzl > 0.0 else math.nan
+        out[O_DEMAND + leg] = abs(out[O_FX + leg]) / fzl if fzl > 0.0 else math.nan
+    lowest, which = math.inf, 0
+    for point in range(N_POINTS):
+        z = _point(p, frame, point)[1]
+        if z < lowest:
+            lowest, which = z, point
+    out[O_LOWEST_Z], out[O_LOWEST_POINT] = lowest, which
+    out[O_PITCH] = q[2]
+    kinetic, potential = _energy(p, frame, s, qd)
+    out[O_ENERGY] = kinetic + potential + _stored_energy(p, frame, q)
+    for j in range(6):
+        out[O_LIMIT + j] = _limit_torque(p, j, q[3 + j], qd[3 + j])[0]
