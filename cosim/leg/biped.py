@@ -519,17 +519,47 @@ def energy(p: BipedParameters, q, qd) -> float:
     return float(sum(_energy(p.packed, frame, s, _state(qd))))
 
 
+def centre_of_mass(p: BipedParameters, q) -> np.ndarray:
+    """Centre of mass of the whole biped (m, world)."""
+    frame, _ = _kinematics(p, q)
+    masses = p.packed[PARAMETERS.slice("body_mass")]
+    coms = np.array([_com(p.packed, frame, i) for i in range(N_DOF)])
+    return masses @ coms / masses.sum()
+
+
 def standing_pose(p: BipedParameters, knee: float = 0.0, x: float = 0.0) -> np.ndarray:
-    """q of the biped standing with trunk upright and both feet flat side by side, the
-    ankles under the hip (hip = -knee/2, ankle = pi/2 - hip - knee), the hip at x (m)
-    and as high as puts each heel and toe at the penetration that carries a quarter of
-    the weight, (m g / (4 k))^(1/n)."""
-    hip, ankle = -knee / 2, np.pi / 2 + knee / 2 - knee
-    q = np.array([x, 0.0, 0.0, hip, knee, ankle, hip, knee, ankle])
+    """q of the biped standing still on both feet side by side: trunk upright, the ankles
+    under the hip (hip = -knee/2, ankle = pi/2 + knee/2 - knee - tilt), the hip at x (m).
+    The height and the small foot tilt (rad, from the ankle) are solved (Newton) so that
+    the static heel and toe forces k d^n carry the weight with the centre of pressure
+    under the centre of mass: at rest, the state is an equilibrium of the joint torques
+    that hold its joints."""
     c = p.contact
-    depth = (p.total_mass * p.leg.gravity / (4 * c.stiffness)) ** (1 / c.exponent)
-    q[1] = -points(p, q)["heel_L"][1] - depth
-    return q
+    weight = p.total_mass * p.leg.gravity
+    heel, toe = POINT_INDEX["heel_L"], POINT_INDEX["toe_L"]
+
+    def pose(z: float, tilt: float) -> np.ndarray:
+        hip, ankle = -knee / 2, np.pi / 2 + knee / 2 - knee - tilt
+        return np.array([x, z, 0.0, hip, knee, ankle, hip, knee, ankle])
+
+    def residual(u: np.ndarray) -> np.ndarray:
+        q = pose(*u)
+        pts = points(p, q)
+        force = [2 * c.stiffness * max(-pts[POINTS[k]][1], 0.0) ** c.exponent for k in (heel, toe)]
+        xs = [pts[POINTS[k]][0] for k in (heel, toe)]
+        return np.array([(sum(force) - weight) / weight,
+                         (force[0] * xs[0] + force[1] * xs[1]) / weight - centre_of_mass(p, q)[0]])
+
+    depth = (weight / (4 * c.stiffness)) ** (1 / c.exponent)
+    u = np.array([-points(p, pose(0.0, 0.0))["heel_L"][1] - depth, 0.0])
+    for _ in range(50):
+        r = residual(u)
+        if np.abs(r).max() < 1e-13:
+            break
+        eps = 1e-9
+        J = np.column_stack([(residual(u + eps * e) - r) / eps for e in np.eye(2)])
+        u = u - np.linalg.solve(J, r)
+    return pose(*u)
 
 
 def selection() -> np.ndarray:

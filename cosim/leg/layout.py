@@ -121,9 +121,16 @@ class Layout:
         return packed
 
     def unpack(self, packed: np.ndarray) -> dict[str, float | np.ndarray]:
-        """Field name -> value (float, or array for a field of several elements)."""
+        """Field name -> value (float, or array for a field of several elements); for
+        rows of packed arrays (..., size), arrays over the rows."""
         packed = np.asarray(packed, dtype=float)
         if packed.shape[-1] != self.size:
             raise ValueError(f"Layout.unpack: expected {self.size} values, got {packed.shape[-1]}")
-        return {f.name: (float(packed[self._offset[f.name]]) if f.size == 1 and packed.ndim == 1
-                         else packed[..., self.slice(f.name)].copy()) for f in self.fields}
+        out: dict[str, float | np.ndarray] = {}
+        for f in self.fields:
+            if f.size > 1:
+                out[f.name] = packed[..., self.slice(f.name)].copy()
+            else:
+                value = packed[..., self._offset[f.name]]
+                out[f.name] = float(value) if packed.ndim == 1 else value.copy()
+        return out
