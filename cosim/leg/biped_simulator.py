@@ -8,8 +8,11 @@ held, in `substeps` equal substeps of
   end-stop forces f_s(q, qd) enter linearised at the substep's end,
   (M - dt D - dt^2 K) dv = dt (f - h + dt K qd), D = df_s/dqd, K = df_s/dq (through the
   points' Jacobians: D = sum J^T dF/dv J), then qd += dv, q += dt qd;
-- "rk4": classical Runge-Kutta on everything (explicit; for the measurement that chose
-  the default, README "The biped").
+- "ros2": the second-order Rosenbrock method ROS2 (Verwer, Spee, Blom and Hundsdorfer,
+  SIAM J. Sci. Comput. 20, 1999) with the same matrix, gamma = 1 + 1/sqrt(2): two stages;
+- "rk4": classical Runge-Kutta on everything (explicit).
+The default (implicit, `DEFAULT_SUBSTEPS`) is chosen from `benchmarks/bench_biped.py`
+(README "The biped": the measurement).
 
 After each step `observation` (layout `OBSERVATION`) holds what a researcher checks
 first: ground reaction force and centre of pressure per foot, contact state per point,
@@ -19,6 +22,7 @@ the lowest point of any body, trunk pitch, energy, end-stop torques.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,8 +34,8 @@ from .contact import _contact_force, _limit_torque, _stored_energy
 from .jit import kernel
 from .layout import Field, Layout
 
-METHODS = ("implicit", "rk4")
-IMPLICIT, RK4 = 0, 1
+METHODS = ("implicit", "ros2", "rk4")
+IMPLICIT, ROS2, RK4 = 0, 1, 2
 DEFAULT_SUBSTEPS = 4
 """Substeps of the default method per step (README "The biped": the measurement)."""
 HIP = POINT_INDEX["hip"]
@@ -76,7 +80,7 @@ class BipedSimulator:
         if qd0 is not None:
             self.y[N_DOF:] = _vector(qd0, "qd0")
         self.time = 0.0
-        self._work = _Workspace()
+        self._work = _Workspace.new()
         self.observation = np.zeros(OBSERVATION.size)
         """The last observation (layout `OBSERVATION`), updated by `step`."""
         self.observe()
@@ -96,8 +100,7 @@ class BipedSimulator:
         (N, world), both held; returns `observation`."""
         w = self._work
         _step(self.params.packed, self.y, np.ascontiguousarray(tau, dtype=float), float(external_force[0]),
-              float(external_force[1]), float(h), self.substeps, IMPLICIT if self.method == "implicit" else RK4,
-              w.frame, w.s, w.M, w.bias, w.acc, w.f, w.D, w.K, w.J, w.k)
+              float(external_force[1]), float(h), self.substeps, METHODS.index(self.method), w)
         self.time += h
         return self.observe()
 
@@ -124,41 +127,67 @@ def _vector(x, name: str) -> np.ndarray:
     return x
 
 
-class _Workspace:
-    """Arrays the kernels reuse from step to step."""
+class _Workspace(NamedTuple):
+    """Arrays the kernels reuse from step to step: body frames and motion subspaces, body
+    accelerations, M, h, applied force f and its derivatives D, K, the implicit matrix A
+    and its pivots, a point Jacobian J and four state-sized stages k."""
 
-    def __init__(self) -> None:
+    frame: np.ndarray
+    s: np.ndarray
+    acc: np.ndarray
+    M: np.ndarray
+    D: np.ndarray
+    K: np.ndarray
+    A: np.ndarray
+    bias: np.ndarray
+    f: np.ndarray
+    J: np.ndarray
+    k: np.ndarray
+    pivot: np.ndarray
+
+    @classmethod
+    def new(cls) -> "_Workspace":
         n = N_DOF
-        self.frame, self.s, self.acc = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-        self.M, self.D, self.K = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-        self.bias, self.f = np.empty(n), np.empty(n)
-        self.J = np.empty((2, n))
-        self.k = np.empty((4, 2 * n))
+        return cls(*(np.empty((n, 3)) for _ in range(3)), *(np.empty((n, n)) for _ in range(4)), np.empty(n),
+                   np.empty(n), np.empty((2, n)), np.empty((4, 2 * n)), np.empty(n, dtype=np.int64))
 
 
 # -- kernels ---------------------------------------------------------------------------------
 
 
 @kernel
-def _solve(A: np.ndarray, b: np.ndarray) -> None:
-    """Solves A x = b in place (x into b, A destroyed): Gaussian elimination, partial pivoting."""
-    n = b.shape[0]
+def _lu(A: np.ndarray, pivot: np.ndarray) -> None:
+    """LU factorisation of A in place (Gaussian elimination, partial pivoting; row swaps
+    in `pivot`)."""
+    n = A.shape[0]
     for c in range(n):
         r = c
         for i in range(c + 1, n):
             if abs(A[i, c]) > abs(A[r, c]):
                 r = i
+        pivot[c] = r
         if r != c:
-            for j in range(c, n):
+            for j in range(n):
                 A[c, j], A[r, j] = A[r, j], A[c, j]
-            b[c], b[r] = b[r], b[c]
         inv = 1.0 / A[c, c]
         for i in range(c + 1, n):
-            m = A[i, c] * inv
+            A[i, c] *= inv
+            m = A[i, c]
             if m != 0.0:
                 for j in range(c + 1, n):
                     A[i, j] -= m * A[c, j]
-                b[i] -= m * b[c]
+
+
+@kernel
+def _lu_solve(A: np.ndarray, pivot: np.ndarray, b: np.ndarray) -> None:
+    """Solves A x = b in place (x into b) with A factorised by `_lu`."""
+    n = b.shape[0]
+    for c in range(n):
+        r = pivot[c]
+        if r != c:
+            b[c], b[r] = b[r], b[c]
+        for i in range(c + 1, n):
+            b[i] -= A[i, c] * b[c]
     for c in range(n - 1, -1, -1):
         acc = b[c]
         for j in range(c + 1, n):
@@ -214,50 +243,101 @@ def _applied(p: np.ndarray, frame: np.ndarray, s: np.ndarray, q: np.ndarray, qd:
 
 
 @kernel
-def _acceleration(p, y, tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, out) -> None:
-    """dy/dt = (qd, qdd) into out (explicit forward dynamics)."""
-    q, qd = y[:N_DOF], y[N_DOF:]
-    _frames(p, q, frame, s)
-    _mass_matrix(p, frame, s, M)
-    _bias_forces(p, frame, s, qd, p[GRAVITY], acc, bias)
-    _applied(p, frame, s, q, qd, tau, fx, fz, J, f, D, K, False)
-    for i in range(N_DOF):
-        out[i] = qd[i]
-        out[N_DOF + i] = f[i] - bias[i]
-    _solve(M, out[N_DOF:])
+def _evaluate(p, q, qd, tau, fx, fz, w, linearise) -> None:
+    """Fills the workspace at (q, qd): frames, M, h, applied force f and (if `linearise`)
+    its stiff derivatives D, K."""
+    _frames(p, q, w.frame, w.s)
+    _mass_matrix(p, w.frame, w.s, w.M)
+    _bias_forces(p, w.frame, w.s, qd, p[GRAVITY], w.acc, w.bias)
+    _applied(p, w.frame, w.s, q, qd, tau, fx, fz, w.J, w.f, w.D, w.K, linearise)
 
 
 @kernel
-def _step(p, y, tau, fx, fz, h, substeps, method, frame, s, M, bias, acc, f, D, K, J, k) -> None:
+def _acceleration(p, y, tau, fx, fz, w, out) -> None:
+    """dy/dt = (qd, qdd) into out (explicit forward dynamics)."""
+    _evaluate(p, y[:N_DOF], y[N_DOF:], tau, fx, fz, w, False)
+    for i in range(N_DOF):
+        out[i] = y[N_DOF + i]
+        out[N_DOF + i] = w.f[i] - w.bias[i]
+    _lu(w.M, w.pivot)
+    _lu_solve(w.M, w.pivot, out[N_DOF:])
+
+
+@kernel
+def _implicit_matrix(w, gdt) -> None:
+    """A = M - gdt D - gdt^2 K, LU-factorised into w.A (M kept)."""
+    for r in range(N_DOF):
+        for c in range(N_DOF):
+            w.A[r, c] = w.M[r, c] - gdt * w.D[r, c] - gdt * gdt * w.K[r, c]
+    _lu(w.A, w.pivot)
+
+
+@kernel
+def _implicit_stage(w, gdt, rq, m_rv, k) -> None:
+    """Solves (I - gdt J) k = r for the stage k = (k_q, k_v) (18) of a linearly implicit
+    method, J = [[0, I], [M^-1 K, M^-1 D]], given r_q and M r_v:
+    A k_v = M r_v + gdt K r_q, k_q = r_q + gdt k_v."""
+    kv = k[N_DOF:]
+    for r in range(N_DOF):
+        acc = 0.0
+        for c in range(N_DOF):
+            acc += w.K[r, c] * rq[c]
+        kv[r] = m_rv[r] + gdt * acc
+    _lu_solve(w.A, w.pivot, kv)
+    for i in range(N_DOF):
+        k[i] = rq[i] + gdt * kv[i]
+
+
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+"""ROS2's gamma (Verwer et al. 1999): L-stable, second order for any Jacobian."""
+
+
+@kernel
+def _step(p, y, tau, fx, fz, h, substeps, method, w) -> None:
     """Advances the state y = (q, qd) in place by h (s) in `substeps` substeps of `method`."""
     dt = h / substeps
     n = 2 * N_DOF
+    k1, k2, k3, k4 = w.k[0], w.k[1], w.k[2], w.k[3]
     for _ in range(substeps):
-        if method == IMPLICIT:
-            q, qd = y[:N_DOF], y[N_DOF:]
-            _frames(p, q, frame, s)
-            _mass_matrix(p, frame, s, M)
-            _bias_forces(p, frame, s, qd, p[GRAVITY], acc, bias)
-            _applied(p, frame, s, q, qd, tau, fx, fz, J, f, D, K, True)
-            rhs = k[0, :N_DOF]
-            for r in range(N_DOF):
-                kq = 0.0
-                for c in range(N_DOF):
-                    kq += K[r, c] * qd[c]
-                    M[r, c] -= dt * D[r, c] + dt * dt * K[r, c]
-                rhs[r] = dt * (f[r] - bias[r] + dt * kq)
-            _solve(M, rhs)
+        q, qd = y[:N_DOF], y[N_DOF:]
+        if method == IMPLICIT:  # linearly implicit Euler: one stage with gamma = 1
+            _evaluate(p, q, qd, tau, fx, fz, w, True)
+            _implicit_matrix(w, dt)
             for i in range(N_DOF):
-                qd[i] += rhs[i]
+                w.f[i] -= w.bias[i]
+            _implicit_stage(w, dt, qd, w.f, k1)
+            for i in range(N_DOF):
+                qd[i] += dt * k1[N_DOF + i]
                 q[i] += dt * qd[i]
+        elif method == ROS2:
+            _evaluate(p, q, qd, tau, fx, fz, w, True)
+            _implicit_matrix(w, GAMMA * dt)
+            for i in range(N_DOF):
+                w.f[i] -= w.bias[i]
+            _implicit_stage(w, GAMMA * dt, qd, w.f, k1)
+            M1 = w.M.copy()
+            for i in range(n):
+                k3[i] = y[i] + dt * k1[i]
+            _acceleration(p, k3, tau, fx, fz, w, k4)  # F(y + dt k1)
+            for i in range(n):
+                k4[i] -= 2.0 * k1[i]
+            m_rv = np.empty(N_DOF)
+            for r in range(N_DOF):
+                acc = 0.0
+                for c in range(N_DOF):
+                    acc += M1[r, c] * k4[N_DOF + c]
+                m_rv[r] = acc
+            _implicit_stage(w, GAMMA * dt, k4[:N_DOF], m_rv, k2)
+            for i in range(n):
+                y[i] += dt * (1.5 * k1[i] + 0.5 * k2[i])
         else:
             y0 = y.copy()
-            _acceleration(p, y0, tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, k[0])
-            _acceleration(p, y0 + 0.5 * dt * k[0], tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, k[1])
-            _acceleration(p, y0 + 0.5 * dt * k[1], tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, k[2])
-            _acceleration(p, y0 + dt * k[2], tau, fx, fz, frame, s, M, bias, acc, f, D, K, J, k[3])
+            _acceleration(p, y0, tau, fx, fz, w, k1)
+            _acceleration(p, y0 + 0.5 * dt * k1, tau, fx, fz, w, k2)
+            _acceleration(p, y0 + 0.5 * dt * k2, tau, fx, fz, w, k3)
+            _acceleration(p, y0 + dt * k3, tau, fx, fz, w, k4)
             for i in range(n):
-                y[i] = y0[i] + dt / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+                y[i] = y0[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @kernel
