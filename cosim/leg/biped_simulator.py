@@ -80,7 +80,8 @@ class BipedSimulator:
         if qd0 is not None:
             self.y[N_DOF:] = _vector(qd0, "qd0")
         self.time = 0.0
-        self._work = _Workspace.new()
+        self._work = np.zeros(WORKSPACE.size)
+        self._pivot = np.zeros(N_DOF, dtype=np.int64)
         self.observation = np.zeros(OBSERVATION.size)
         """The last observation (layout `OBSERVATION`), updated by `step`."""
         self.observe()
@@ -98,16 +99,15 @@ class BipedSimulator:
     def step(self, h: float, tau, external_force=(0.0, 0.0)) -> np.ndarray:
         """Advance by h (s) under joint torques tau (6, N m, `biped.JOINTS`) and the hip force
         (N, world), both held; returns `observation`."""
-        w = self._work
         _step(self.params.packed, self.y, np.ascontiguousarray(tau, dtype=float), float(external_force[0]),
-              float(external_force[1]), float(h), self.substeps, METHODS.index(self.method), w)
+              float(external_force[1]), float(h), self.substeps, METHODS.index(self.method), self._work,
+              self._pivot, self.observation)
         self.time += h
-        return self.observe()
+        return self.observation
 
     def observe(self) -> np.ndarray:
         """Recompute `observation` at the current state and return it."""
-        w = self._work
-        _observe(self.params.packed, self.y, w.frame, w.s, w.J, self.observation)
+        _observe_state(self.params.packed, self.y, self._work, self._pivot, self.observation)
         return self.observation
 
     def observed(self) -> dict[str, float | np.ndarray]:
@@ -128,9 +128,11 @@ def _vector(x, name: str) -> np.ndarray:
 
 
 class _Workspace(NamedTuple):
-    """Arrays the kernels reuse from step to step: body frames and motion subspaces, body
-    accelerations, M, h, applied force f and its derivatives D, K, the implicit matrix A
-    and its pivots, a point Jacobian J and four state-sized stages k."""
+    """Views of one float buffer (`WORKSPACE` layout) and the pivots that the kernels reuse
+    from step to step: body frames and motion subspaces, body accelerations, M, h, applied
+    force f and its derivatives D, K, the implicit matrix A, a point Jacobian J and four
+    state-sized stages k. Built inside the kernels (`_views`): passing one array into a
+    kernel costs far less than passing a tuple of twelve."""
 
     frame: np.ndarray
     s: np.ndarray
@@ -145,14 +147,29 @@ class _Workspace(NamedTuple):
     k: np.ndarray
     pivot: np.ndarray
 
-    @classmethod
-    def new(cls) -> "_Workspace":
-        n = N_DOF
-        return cls(*(np.empty((n, 3)) for _ in range(3)), *(np.empty((n, n)) for _ in range(4)), np.empty(n),
-                   np.empty(n), np.empty((2, n)), np.empty((4, 2 * n)), np.empty(n, dtype=np.int64))
+
+_SHAPES = {"frame": (N_DOF, 3), "s": (N_DOF, 3), "acc": (N_DOF, 3), "M": (N_DOF, N_DOF), "D": (N_DOF, N_DOF),
+           "K": (N_DOF, N_DOF), "A": (N_DOF, N_DOF), "bias": (N_DOF,), "f": (N_DOF,), "J": (2, N_DOF),
+           "k": (4, 2 * N_DOF)}
+WORKSPACE = Layout([Field(name, "mixed", size=int(np.prod(shape))) for name, shape in _SHAPES.items()])
+"""Layout of the simulator's float scratch buffer."""
+W_FRAME, W_S, W_ACC, W_M, W_D, W_K, W_A, W_BIAS, W_F, W_J, W_STAGES = (WORKSPACE.offset(n) for n in _SHAPES)
+SQUARE = N_DOF * N_DOF
 
 
 # -- kernels ---------------------------------------------------------------------------------
+
+
+@kernel
+def _views(work: np.ndarray, pivot: np.ndarray) -> _Workspace:
+    """The workspace's arrays as views of `work` (layout WORKSPACE)."""
+    n, sq = N_DOF, SQUARE
+    return _Workspace(work[W_FRAME:W_FRAME + 3 * n].reshape((n, 3)), work[W_S:W_S + 3 * n].reshape((n, 3)),
+                      work[W_ACC:W_ACC + 3 * n].reshape((n, 3)), work[W_M:W_M + sq].reshape((n, n)),
+                      work[W_D:W_D + sq].reshape((n, n)), work[W_K:W_K + sq].reshape((n, n)),
+                      work[W_A:W_A + sq].reshape((n, n)), work[W_BIAS:W_BIAS + n], work[W_F:W_F + n],
+                      work[W_J:W_J + 2 * n].reshape((2, n)), work[W_STAGES:W_STAGES + 8 * n].reshape((4, 2 * n)),
+                      pivot)
 
 
 @kernel
@@ -293,7 +310,16 @@ GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 
 
 @kernel
-def _step(p, y, tau, fx, fz, h, substeps, method, w) -> None:
+def _step(p, y, tau, fx, fz, h, substeps, method, work, pivot, observation) -> None:
+    """Advances the state y = (q, qd) in place by h (s) in `substeps` substeps of `method`
+    and fills `observation` at the new state."""
+    w = _views(work, pivot)
+    _advance(p, y, tau, fx, fz, h, substeps, method, w)
+    _observe(p, y, w, observation)
+
+
+@kernel
+def _advance(p, y, tau, fx, fz, h, substeps, method, w) -> None:
     """Advances the state y = (q, qd) in place by h (s) in `substeps` substeps of `method`."""
     dt = h / substeps
     n = 2 * N_DOF
@@ -341,9 +367,16 @@ def _step(p, y, tau, fx, fz, h, substeps, method, w) -> None:
 
 
 @kernel
-def _observe(p, y, frame, s, J, out) -> None:
+def _observe_state(p, y, work, pivot, out) -> None:
+    """`_observe` with the workspace given as its buffer (the entry point from Python)."""
+    _observe(p, y, _views(work, pivot), out)
+
+
+@kernel
+def _observe(p, y, w, out) -> None:
     """Fills `BipedSimulator.observation` (layout OBSERVATION) at state y."""
     q, qd = y[:N_DOF], y[N_DOF:]
+    frame, s, J = w.frame, w.s, w.J
     _frames(p, q, frame, s)
     for leg in range(2):
         out[O_FX + leg], out[O_FZ + leg] = 0.0, 0.0
