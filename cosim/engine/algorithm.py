@@ -46,6 +46,7 @@ from .component import Component
 from .errors import ComponentError, ConfigurationError, ConvergenceError, CosimError
 from .extrapolation import midpoint_weights, start_derivative_weights
 from .group import Group, library
+from .initialization import AlgebraicLoop, Propagation
 from .system import Link, System
 
 
@@ -136,7 +137,10 @@ class CouplingStatistics:
     unconverged_steps: int = 0
     largest_unconverged_residual: float = 0.0
     initialization_passes: int = 0
+    """1 for the pass in graph order, plus the iterations of the algebraic loops."""
     initialization_settled: bool = False
+    """True if every algebraic loop met at initialisation converged (or there was none)."""
+    algebraic_loops: tuple[AlgebraicLoop, ...] = ()
 
 
 _FIRST, _ITERATE = 0, 1
@@ -261,25 +265,21 @@ class Coupling:
         self._bind_calls()
         return True
 
-    def initialize(self, max_passes: int = 50) -> None:
-        """Propagate outputs to inputs (in stepping order) until nothing changes.
+    def initialize(self) -> None:
+        """Propagate outputs to inputs in the order of the connection graph, iterating the
+        algebraic loops (``initialization.Propagation``).
 
         The components are set up by now: their methods called on every step (and the
         native group) are bound here.
         """
         self._live = True
         self._bind_calls()
-        for port in self._ports:
-            port.component.get(port.output_handle, port.output_view)
+        loops = Propagation(self._components, self._links, self._output_names,
+                            lambda p, name: self._columns[(p, name)], self._signals).run()
         stats = self.statistics
-        for stats.initialization_passes in range(1, max_passes + 1):
-            np.copyto(self._previous, self._signals)
-            for port in self._ordered_ports:
-                self._hold_latest(port)
-                port.component.get(port.output_handle, port.output_view)
-            if np.array_equal(self._previous, self._signals):
-                stats.initialization_settled = True
-                break
+        stats.algebraic_loops = loops
+        stats.initialization_passes = 1 + sum(loop.iterations for loop in loops)
+        stats.initialization_settled = all(loop.converged for loop in loops)
         self._samples[1:] = self._signals
 
     def close(self) -> None:

@@ -29,6 +29,9 @@ class Component(Protocol):
     """True if ``get_state``/``set_state`` work (needed for iterative coupling)."""
     max_input_derivative_order: int
     """Highest time derivative of inputs the component uses during a step (0: none)."""
+    feedthrough: Mapping[str, tuple[str, ...]] | None
+    """Per output, the inputs it depends on directly while the component initialises (an
+    output not listed depends on none); None: every output may depend on every input."""
 
     def resolve(self, names: Sequence[str], buffer: np.ndarray | None = None) -> Any:
         """Handle for the variables ``names``, used by ``get``/``set`` in that order.
@@ -76,10 +79,13 @@ class PythonComponent:
     copying that array. Outputs that depend directly on inputs are computed in
     ``update_outputs``, which runs lazily before outputs are read after a ``set`` or a step.
     Input derivatives set for a step are in ``self.input_derivatives[order - 1]`` and are
-    cleared after the step.
+    cleared after the step. ``FEEDTHROUGH`` declares which outputs ``update_outputs``
+    computes from which inputs (see ``Component.feedthrough``; None: every output from
+    every input), so that initialisation follows the connection graph.
     """
 
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
+    FEEDTHROUGH: ClassVar[Mapping[str, tuple[str, ...]] | None] = None
     max_input_derivative_order: ClassVar[int] = 0
     can_save_state: ClassVar[bool] = True
 
@@ -87,6 +93,7 @@ class PythonComponent:
                  variables: tuple[Variable, ...] | None = None) -> None:
         declared = self.VARIABLES if variables is None else variables
         self.name = name
+        self.feedthrough = self.FEEDTHROUGH
         self.variables = {v.name: v for v in declared}
         self._positions = {v.name: i for i, v in enumerate(declared)}
         self._start = np.array([0.0 if v.start is None else v.start for v in declared], dtype=float)

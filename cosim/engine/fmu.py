@@ -197,6 +197,7 @@ class FmuComponent:
             if v.causality in _CAUSALITIES and _value_type(v.type) is not None and not v.dimensions
         }
         self.variables = {name_: self._describe(v) for name_, v in self._scalars.items()}
+        self.feedthrough = self._initial_dependencies()
         cs = self.model.coSimulation
         self.can_save_state = bool(cs.canGetAndSetFMUstate)
         self.max_input_derivative_order = 1 if self._major == "2" and cs.canInterpolateInputs else 0
@@ -443,6 +444,19 @@ class FmuComponent:
             self._release_shared()
 
     # -- helpers --------------------------------------------------------------------------
+
+    def _initial_dependencies(self) -> dict[str, tuple[str, ...]]:
+        """Per output, the inputs it depends on in Initialization Mode, from ModelStructure
+        ``InitialUnknowns`` (no ``dependencies`` attribute: every input, as the standard
+        says); an output that is no initial unknown depends on none."""
+        inputs = tuple(n for n, v in self.variables.items() if v.causality is Causality.INPUT)
+        out = {}
+        for unknown in self.model.initialUnknowns:
+            name = unknown.variable.name
+            if name in self.variables and self.variables[name].causality is Causality.OUTPUT:
+                out[name] = inputs if unknown.dependencies is None else tuple(
+                    v.name for v in unknown.dependencies if v.name in inputs)
+        return out
 
     def _describe(self, scalar) -> Variable:
         value_type = _value_type(scalar.type)

@@ -95,6 +95,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         summary = execution.run()
         meta["status"] = "completed"
         meta["coupling"] = {k: v for k, v in vars(summary.coupling).items() if isinstance(v, (int, float))}
+        meta["coupling"]["algebraic_loops"] = [vars(loop) for loop in summary.coupling.algebraic_loops]
         end_time = summary.end_time
     except BaseException as error:  # noqa: BLE001 - re-raised below after the sidecar
         failure = error

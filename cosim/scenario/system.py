@@ -238,6 +238,9 @@ class LegComponent(PythonComponent):
         self._initial = self.values.copy()
         self._reset(scenario.simulation.start_time)
 
+    FEEDTHROUGH = {}
+    """No output depends directly on an input: the outputs are published after each step."""
+
     SCALARS = ("hip_x", "hip_z", "hip_vx", "hip_vz", "hip_x_planned", "hip_z_planned", "F_known_x", "F_known_z",
                "stance_leg")
     """Outputs that are not per leg, in their buffer order."""

@@ -36,6 +36,8 @@ class LayoutEntry:
     max: float | None = None
     nominal: float | None = None  # None: the default 1 (not written to modelDescription.xml)
     feedthrough: tuple[int, ...] = ()  # value references of inputs this output depends on directly
+    initial_feedthrough: tuple[int, ...] = ()  # value references of the knowns (inputs, parameters,
+    # fixed states) this output depends on in Initialization Mode
 
 
 SOLVER_SETTINGS = (
@@ -70,9 +72,11 @@ def variable_layout(numerics: ModelNumerics) -> list[LayoutEntry]:
     for index in numerics.states:
         add(variables[index], "state")
     input_base = len(numerics.states) + len(numerics.algebraics)
+    known_base = {"state": 0, "input": input_base, "parameter": input_base + len(numerics.inputs)}
     for position, index in enumerate(numerics.algebraics):
-        vrs = tuple(input_base + j for j in numerics.feedthrough[position])
-        add(variables[index], "algebraic", feedthrough=vrs)
+        add(variables[index], "algebraic",
+            feedthrough=tuple(input_base + j for j in numerics.feedthrough[position]),
+            initial_feedthrough=tuple(sorted(known_base[kind] + k for kind, k in numerics.initial_feedthrough[position])))
     for index in numerics.inputs:
         add(variables[index], "input")
     for index in numerics.parameters:

@@ -123,7 +123,8 @@ def model_description(model_name: str, description: str, token: str, layout: lis
             ET.SubElement(structure, "Output", valueReference=str(entry.value_reference),
                           dependencies=" ".join(str(vr) for vr in entry.feedthrough))
         for entry in initial_unknowns:
-            ET.SubElement(structure, "InitialUnknown", valueReference=str(entry.value_reference))
+            ET.SubElement(structure, "InitialUnknown", valueReference=str(entry.value_reference),
+                          dependencies=" ".join(str(vr) for vr in entry.initial_feedthrough))
     else:
         index = {e.value_reference: i + 1 for i, e in enumerate(layout)}  # 1-based ScalarVariable index
         if outputs:
@@ -134,7 +135,8 @@ def model_description(model_name: str, description: str, token: str, layout: lis
         if initial_unknowns:
             element = ET.SubElement(structure, "InitialUnknowns")
             for entry in initial_unknowns:
-                ET.SubElement(element, "Unknown", index=str(index[entry.value_reference]))
+                ET.SubElement(element, "Unknown", index=str(index[entry.value_reference]),
+                              dependencies=" ".join(str(index[vr]) for vr in entry.initial_feedthrough))
     return _indent(root)
 
 

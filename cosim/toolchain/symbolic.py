@@ -71,6 +71,8 @@ class ModelNumerics:
     free_states: tuple[int, ...]  # positions in `states` computed at initialisation
     residual_origins: tuple[str, ...]
     feedthrough: dict[int, tuple[int, ...]]  # algebraic position -> input positions it depends on
+    initial_feedthrough: dict[int, tuple[tuple[str, int], ...]]  # algebraic position -> the knowns it depends on
+    # at initialisation: ("state" | "input" | "parameter", position), initial equations included
     init: ca.Function
     algebraic: ca.Function
     stage_residual: ca.Function
@@ -253,10 +255,24 @@ def discretize(model: FlatModel) -> ModelNumerics:
         through = ca.depends_on(z_all[i], unknowns) if unknowns.numel() else False
         feedthrough[i] = tuple(sorted(set(direct) | (set(depends_implicitly) if through else set())))
 
+    # at initialisation the free states are unknowns of the initial equations too; the knowns
+    # are the inputs, the parameters and the fixed states (FMI: initial = "exact")
+    initial_unknowns = ca.vertcat(zr, x_free)
+    z_init = ca.substitute(z_all, symbols.x, x_init)
+    fixed = [i for i in range(nx) if i not in free]
+    knowns = ([("state", i, symbols.x[i]) for i in fixed] + [("input", j, u) for j, u in enumerate(ca.vertsplit(symbols.u))]
+              + [("parameter", k, p) for k, p in enumerate(ca.vertsplit(symbols.p))])
+    implicit_knowns = {(kind, i) for kind, i, symbol in knowns if ca.depends_on(init_residual, symbol)}
+    initial_feedthrough = {}
+    for i in range(len(symbols.algebraics)):
+        direct = {(kind, k) for kind, k, symbol in knowns if ca.depends_on(z_init[i], symbol)}
+        through = ca.depends_on(z_init[i], initial_unknowns) if initial_unknowns.numel() else False
+        initial_feedthrough[i] = tuple(sorted(direct | (implicit_knowns if through else set())))
+
     return ModelNumerics(
         model=model, states=tuple(symbols.states), algebraics=tuple(symbols.algebraics),
         inputs=tuple(symbols.inputs), parameters=tuple(symbols.parameters), implicit=tuple(implicit),
         free_states=free, residual_origins=tuple(eq.origin for eq, _ in residual_pairs),
-        feedthrough=feedthrough, init=init, algebraic=algebraic, stage_residual=stage_residual, outputs=outputs,
+        feedthrough=feedthrough, initial_feedthrough=initial_feedthrough, init=init, algebraic=algebraic, stage_residual=stage_residual, outputs=outputs,
         derivatives=derivatives,
     )
