@@ -1,5 +1,6 @@
 """Shared fixtures: the project's FMUs, built once per test session by the real toolchain."""
 
+import os
 from ctypes import byref
 from pathlib import Path
 
@@ -11,6 +12,9 @@ from cosim.toolchain.builder import build_all
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELICA = ROOT / "modelica"
+
+# `python -m cosim` in a subprocess runs the checkout under test, not whichever copy is installed.
+os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
 
 
 @pytest.fixture(scope="session", params=[2, 3], ids=["fmi2", "fmi3"])
