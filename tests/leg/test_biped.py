@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from cosim.leg import LegParameters
 from cosim.leg.biped import (
     N_DOF, POINTS, BipedParameters, bias_forces, energy, foot_angle, foot_angle_jacobian, mass_matrix,
-    point_bias_acceleration, point_jacobian, points,
+    point_bias_acceleration, point_jacobian, points, selection,
 )
 
 # asymmetric links and an off-axis foot, so that swapped lengths or masses would show
@@ -78,7 +78,8 @@ def test_contact_free_motion_agrees_with_mujoco_for_one_second(engine):
     q0 = np.array([0.0, 1.0, 0.1, -0.3, 0.5, 1.2, 0.2, 0.1, 1.5])
     qd0 = np.array([0.3, 0.5, -0.4, 1.0, -1.5, 2.0, -0.5, 1.0, -2.0])
     tau = np.array([1.5, -0.8, 0.2, -1.0, 0.6, -0.1])
-    generalised = np.r_[np.zeros(3), tau]
+    generalised = selection().T @ tau
+    assert np.array_equal(generalised, np.r_[np.zeros(3), tau])
 
     def rates(_t, y):
         q, qd = y[:N_DOF], y[N_DOF:]

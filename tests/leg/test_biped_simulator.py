@@ -184,3 +184,19 @@ def test_stance_push_cannot_hyperextend_the_knee():
     knee = OBSERVATION.offset("limit_torque") + JOINTS.index("knee_L")
     assert (obs[:, knee] > 0).any()
     assert min(sim.q[4], sim.q[7]) > -np.radians(2.0)
+
+
+def test_the_implicit_step_converges_at_first_order_on_a_landing():
+    """Hip path of a 2 cm drop (0.3 s, joints held) against RK4 at 100 substeps: doubling the
+    substeps of the linearly implicit Euler halves the error (README, the measurement)."""
+    q0 = Q_STAND + np.r_[0.0, 0.02, np.zeros(7)]
+
+    def hip_path(method, substeps):
+        sim = BipedSimulator(P, q0, substeps=substeps, method=method)
+        return np.array([(sim.step(H, hold(sim)), sim.q[:2].copy())[1] for _ in range(300)])
+
+    reference = hip_path("rk4", 100)
+    errors = [np.abs(hip_path("implicit", n) - reference).max() for n in (4, 8, 16)]
+    assert errors[0] < 5e-3
+    for coarse, fine in zip(errors, errors[1:]):
+        assert 1.6 < coarse / fine < 2.5
