@@ -52,7 +52,7 @@ from .execution import Execution, RunSummary
 from .fmu import FmuComponent, describe_fmu
 from .observers import CsvWriter, Observer, ProgressBar, Recorder, RunInfo, Sink, Table
 from .system import Connection, System
-from .variables import Causality, Variable, VariableType
+from .variables import Causality, Variability, Variable, VariableType
 
 __all__ = [
     "Adaptive",
@@ -85,6 +85,7 @@ __all__ = [
     "Sink",
     "System",
     "Table",
+    "Variability",
     "Variable",
     "VariableType",
 ]

@@ -168,6 +168,11 @@ class EventSchedule:
                 f"event target '{reference}' is {variable.causality.value}; "
                 "only inputs and parameters can be set"
             )
+        if not variable.changeable:
+            raise ConfigurationError(
+                f"event target '{reference}' is a {variable.variability.value} parameter: it cannot "
+                "change after initialisation (give it as a start value instead)"
+            )
         position = system.position(VariableRef.parse(reference).component)
         value = np.zeros(1)
         return _Target(component, position, variable.name,

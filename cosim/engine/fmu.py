@@ -37,7 +37,7 @@ from fmpy import fmi2, fmi3
 
 from . import group
 from .errors import ComponentError, ConfigurationError
-from .variables import Causality, Variable, VariableType
+from .variables import Causality, Variability, Variable, VariableType
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _WARNING = 1
@@ -467,7 +467,8 @@ class FmuComponent:
                 start = float(scalar.start)
             except ValueError:
                 start = None
-        return Variable(scalar.name, _CAUSALITIES[scalar.causality], value_type, unit, start)
+        variability = Variability(scalar.variability) if scalar.variability else None
+        return Variable(scalar.name, _CAUSALITIES[scalar.causality], value_type, unit, start, variability)
 
     def _bind(self) -> None:
         """Cache the instance and the C functions called directly (after instantiation)."""

@@ -75,3 +75,11 @@ def test_a_diverging_algebraic_loop_is_reported_unsettled():
     _, coupling = first_row(system, ["a.y"])
     (loop,) = coupling.algebraic_loops
     assert not loop.converged and not coupling.initialization_settled
+
+
+def test_fmu_variability_comes_from_the_model_description(gain_fmu):
+    from cosim.engine import Variability
+
+    variables = FmuComponent(gain_fmu, "g").variables
+    assert variables["k"].variability is Variability.TUNABLE and variables["k"].changeable
+    assert variables["y"].variability is Variability.CONTINUOUS and not variables["y"].changeable
