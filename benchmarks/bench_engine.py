@@ -199,7 +199,7 @@ def engine_system(fmus: Path, n: int, component_class=FmuComponent) -> System:
     return System(components, connections)
 
 
-PATHS = {"native, parallel": Jacobi(), "native, one thread": Jacobi(parallel=False),
+PATHS = {"native, parallel": Jacobi(), "native, one thread": Jacobi(one_thread=True),
          "Python path": Jacobi(native=False)}
 """The engine's ways of stepping FMUs (Jacobi order 0): the native group with its worker
 thread, the native group on the stepping thread only, and a Python call per FMI call."""

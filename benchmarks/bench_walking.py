@@ -24,16 +24,16 @@ from cosim.scenario.loader import load_built
 from cosim.scenario.system import algorithm
 
 ROOT = Path(__file__).resolve().parents[1]
-MODES = {"native, worker thread": dict(native=True, parallel=True),
-         "native, one thread": dict(native=True, parallel=False),
-         "Python calls": dict(native=False, parallel=False)}
+MODES = {"native, worker thread": dict(native=True, one_thread=False),
+         "native, one thread": dict(native=True, one_thread=True),
+         "Python calls": dict(native=False, one_thread=True)}
 
 
-def execution(scenario_file: Path, native: bool = True, parallel: bool = True,
+def execution(scenario_file: Path, native: bool = True, one_thread: bool = False,
               observers: tuple = ()) -> tuple[Execution, object]:
     scenario, built, _ = load_built(scenario_file)
     sim = scenario.simulation
-    coupling = dataclasses.replace(algorithm(scenario), native=native, parallel=parallel)
+    coupling = dataclasses.replace(algorithm(scenario), native=native, one_thread=one_thread)
     return Execution(built.system, coupling, sim.step, sim.start_time, sim.stop_time, events=built.events,
                      observers=observers), scenario
 
@@ -81,7 +81,7 @@ def clocked(owner, name: str, spent: dict, key: str) -> None:
 
 def breakdown(scenario_file: Path) -> dict[str, float]:
     """Seconds in the FMUs' native group, in the leg's do_step, and in all (one thread)."""
-    ex, _ = execution(scenario_file, native=True, parallel=False)
+    ex, _ = execution(scenario_file, native=True, one_thread=True)
     spent = {"fmu": 0.0, "leg": 0.0}
     for component in ex.system.components:
         if not isinstance(component, FmuComponent):

@@ -73,7 +73,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.monolithic:
         return _run_monolithic(args)
     meta = run_file(args.scenario, args.output, progress=False if args.quiet else None,
-                    parallel=not args.one_thread)
+                    one_thread=args.one_thread)
     print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
           f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
     print(f"{sidecar_path(Path(meta['csv']))}")

@@ -27,6 +27,9 @@ class Component(Protocol):
     variables: Mapping[str, Variable]
     can_save_state: bool
     """True if ``get_state``/``set_state`` work (needed for iterative coupling)."""
+    steps_natively: bool
+    """True if the component offers ``group_member``: what the native group stepper needs to
+    set its inputs, step it and get its outputs in C (an FMU's FMI function pointers)."""
     max_input_derivative_order: int
     """Highest time derivative of inputs the component uses during a step (0: none)."""
     feedthrough: Mapping[str, tuple[str, ...]] | None
@@ -88,6 +91,7 @@ class PythonComponent:
     FEEDTHROUGH: ClassVar[Mapping[str, tuple[str, ...]] | None] = None
     max_input_derivative_order: ClassVar[int] = 0
     can_save_state: ClassVar[bool] = True
+    steps_natively: ClassVar[bool] = False
 
     def __init__(self, name: str, start_values: Mapping[str, float] | None = None,
                  variables: tuple[Variable, ...] | None = None) -> None:

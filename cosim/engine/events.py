@@ -9,17 +9,20 @@ holds its value during a step, taking the value at the step start.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .algorithm import Coupling
 from .component import Component
 from .errors import ConfigurationError
 from .system import System, VariableRef
+from .timebase import TimeBase
 from .variables import Causality
+
+if TYPE_CHECKING:
+    from .coupling import Coupling
 
 
 @dataclass(frozen=True)
@@ -73,16 +76,9 @@ class _ActiveRamp:
 class EventSchedule:
     """The events of one run, turned into ticks of the time base and resolved handles."""
 
-    def __init__(
-        self,
-        system: System,
-        events: Sequence[Event],
-        start_time: float,
-        step_size: float,
-        step_count: int,
-    ) -> None:
-        self._start_time = start_time
-        self._step_size = step_size
+    def __init__(self, system: System, events: Sequence[Event], time_base: TimeBase) -> None:
+        self._first_step_at = time_base.first_tick_at
+        step_count = time_base.count
         self._pending: list[tuple[int, int, Event, _Target]] = []
         for number, event in enumerate(events):
             begin = event.time if isinstance(event, SetValue) else event.start_time
@@ -154,11 +150,6 @@ class EventSchedule:
     def _write(target: _Target, value: float) -> None:
         target.value[0] = value
         target.component.set(target.handle, target.value)
-
-    def _first_step_at(self, time: float) -> int:
-        steps = (time - self._start_time) / self._step_size
-        nearest = round(steps)
-        return nearest if abs(steps - nearest) <= 1e-9 * max(1.0, abs(steps)) else math.ceil(steps)
 
     @staticmethod
     def _target(system: System, reference: str) -> _Target:

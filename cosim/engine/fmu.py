@@ -173,6 +173,8 @@ class FmuComponent:
     in ``terminate``.
     """
 
+    steps_natively = True
+
     def __init__(
         self,
         path: str | Path,

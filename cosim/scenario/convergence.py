@@ -102,7 +102,7 @@ def study(scenario: Scenario, steps: list[float], runs: list[tuple[str, int]], t
             previous = row
         fixed = pd.DataFrame(rows[-len(steps):])
         for tolerance in tolerances:
-            settings = AdaptiveSettings(tolerance=tolerance, max_step=coarse)
+            settings = AdaptiveSettings(relative_tolerance=tolerance, max_step=coarse)
             variant = with_simulation(scenario, step=min(steps), algorithm=name, extrapolation=extrapolation,
                                        adaptive=settings)
             result, wall, n_steps = cosimulate(variant, signals)

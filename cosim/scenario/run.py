@@ -59,8 +59,8 @@ def sidecar_path(csv: Path) -> Path:
 
 
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None,
-             parallel: bool = True) -> dict:
-    """Run the scenario file; return the sidecar's content (``parallel``: see
+             one_thread: bool = False) -> dict:
+    """Run the scenario file; return the sidecar's content (``one_thread``: see
     `system.algorithm`). A component error or Ctrl-C
     ends the run with RunFailed / RunInterrupted, after the sidecar (status "ended early: ...")
     and the partial CSV are written."""
@@ -70,7 +70,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     csv.parent.mkdir(parents=True, exist_ok=True)
     recorder = Recorder(built.outputs, [CsvWriter(csv, flush_every=100)], every=scenario.simulation.record_every)
     sim = scenario.simulation
-    execution = Execution(built.system, algorithm(scenario, parallel), sim.step, sim.start_time, sim.stop_time,
+    execution = Execution(built.system, algorithm(scenario, one_thread), sim.step, sim.start_time, sim.stop_time,
                           events=built.events,
                           observers=[recorder, ProgressBar(disable=None if progress is None else not progress)])
     meta = {
@@ -82,7 +82,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         "algorithm": sim.algorithm,
         "extrapolation": sim.extrapolation,
         "iterations": sim.iterations.model_dump() if sim.iterations else None,
-        "parallel": parallel,
+        "one_thread": one_thread,
         "step": sim.step,
         "start_time": sim.start_time,
         "stop_time": sim.stop_time,

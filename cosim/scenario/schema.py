@@ -104,7 +104,7 @@ class IterationSettings(_Model):
 class AdaptiveSettings(_Model):
     """Error-controlled communication steps (step doubling with rollback through FMU states)."""
 
-    tolerance: float = Field(1e-3, gt=0, description="Relative tolerance on the estimated error of one step of the "
+    relative_tolerance: float = Field(1e-3, gt=0, description="Relative tolerance on the estimated error of one step of the "
                              "exchanged signals and the hip position, 1")
     absolute_tolerance: float = Field(0.1, gt=0, description="Absolute tolerance floor, in each signal's unit "
                                       "(N for the muscle forces, whose slack side sits at zero with switching noise)")

@@ -476,18 +476,18 @@ def default_outputs(s: Scenario) -> tuple[str, ...]:
 ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
 
 
-def algorithm(s: Scenario, parallel: bool = True):
+def algorithm(s: Scenario, one_thread: bool = False):
     """The engine algorithm of the scenario; an adaptive run also watches the hip position.
-    ``parallel``: FMUs may be stepped on a second thread while the leg steps (off in a sweep,
-    whose runs already fill the cores)."""
+    ``one_thread``: no second thread steps FMUs while the leg steps (a sweep's runs already
+    fill the cores)."""
     sim = s.simulation
     it = Iteration(sim.iterations.tolerance, sim.iterations.max_iterations) if sim.iterations else None
     if sim.algorithm == "jacobi":
-        base = Jacobi(extrapolation_order=sim.extrapolation, iteration=it, parallel=parallel)
+        base = Jacobi(extrapolation_order=sim.extrapolation, iteration=it, one_thread=one_thread)
     else:
         base = GaussSeidel(extrapolation_order=sim.extrapolation, iteration=it)
     if sim.adaptive is None:
         return base
     a = sim.adaptive
-    return Adaptive(base=base, tolerance=a.absolute_tolerance, relative_tolerance=a.tolerance,
+    return Adaptive(base=base, absolute_tolerance=a.absolute_tolerance, relative_tolerance=a.relative_tolerance,
                     max_step=a.max_step, per_unit_step=False, watch=ADAPTIVE_WATCH)

@@ -63,7 +63,7 @@ def run_task(task: dict) -> dict:
     result = {"id": task["id"], "status": "completed", "error": "", "metrics": {}, "pid": os.getpid()}
     start = time.perf_counter()
     try:
-        run_file(scenario_file, csv, progress=False, parallel=False)
+        run_file(scenario_file, csv, progress=False, one_thread=True)
     except Exception as error:  # noqa: BLE001 - reported with the run's parameters
         result.update(status="failed", error=one_line(error))
     else:

@@ -77,7 +77,7 @@ def test_adaptive_meets_its_tolerance_with_fewer_steps_than_the_fixed_step(base,
     """Global error (every communication point) <= tolerance, and fewer communication steps
     and fewer component steps (H and H/2 attempts, rejections included) than the largest
     fixed step 5/4 * 2**-k s with at most the same global error."""
-    table, summary, work = run(Adaptive(base, tolerance=tolerance), BASE)
+    table, summary, work = run(Adaptive(base, absolute_tolerance=tolerance), BASE)
     sequence = accepted_sequence(table.times, BASE)
     assert summary.steps == len(sequence)
     every_point, _, _ = run(base, BASE, step_sequence=sequence)
@@ -103,7 +103,7 @@ def test_adaptive_meets_its_tolerance_with_fewer_steps_than_the_fixed_step(base,
 def test_rejected_steps_leave_no_trace(base):
     """A first step of the whole run is rejected several times; the result equals, bit for
     bit, a run that takes the accepted communication steps as a fixed sequence."""
-    adaptive = Adaptive(base, tolerance=1e-4, initial_step=STOP)
+    adaptive = Adaptive(base, absolute_tolerance=1e-4, initial_step=STOP)
     table, summary, _ = run(adaptive, BASE)
     assert summary.rejected_steps >= 3
     sequence = accepted_sequence(table.times, BASE)
@@ -125,7 +125,7 @@ def test_adaptive_ends_at_stop_time_and_lands_on_event_times():
     system = pair(extra=(integrator,))
     table = Table()
     stop = 4.0 + 3 * base
-    summary = Execution(system, Adaptive(Jacobi(), tolerance=1e-3), base, 0.0, stop,
+    summary = Execution(system, Adaptive(Jacobi(), absolute_tolerance=1e-3), base, 0.0, stop,
                         events=events,
                         observers=[Recorder(["x.x", "i.last_input"], sinks=[table])]).run()
     times = table.times
@@ -162,7 +162,7 @@ def test_a_component_without_state_saving_is_a_clear_error():
 
 
 @pytest.mark.parametrize("options, message", [
-    (dict(tolerance=0.0), "tolerance must be positive"),
+    (dict(absolute_tolerance=0.0), "absolute_tolerance must be positive"),
     (dict(max_step=0.01), "max_step 0.01 s must be at least two steps"),
     (dict(safety=1.5), "safety must be in"),
 ])
@@ -177,22 +177,22 @@ def test_a_step_sequence_must_cover_the_run():
 
 
 def test_recorder_every_n_records_every_nth_accepted_step_and_the_last(tmp_path):
-    all_steps, _, _ = run(Adaptive(Jacobi(), tolerance=1e-3), BASE)
-    third, summary, _ = run(Adaptive(Jacobi(), tolerance=1e-3), BASE, every=3)
+    all_steps, _, _ = run(Adaptive(Jacobi(), absolute_tolerance=1e-3), BASE)
+    third, summary, _ = run(Adaptive(Jacobi(), absolute_tolerance=1e-3), BASE, every=3)
     expected = np.concatenate((all_steps.times[::3], all_steps.times[-1:]))
     assert np.array_equal(third.times, expected if len(all_steps.times) % 3 != 1
                           else all_steps.times[::3])
     assert third.times[-1] == STOP
     # and a CSV of an adaptive run is reproducible
     def csv(path):
-        Execution(pair(), Adaptive(GaussSeidel(extrapolation_order=1), tolerance=1e-4), BASE,
+        Execution(pair(), Adaptive(GaussSeidel(extrapolation_order=1), absolute_tolerance=1e-4), BASE,
                   0.0, STOP, observers=[Recorder(["x.x", "y.x"], sinks=[CsvWriter(path)])]).run()
         return path.read_bytes()
     assert csv(tmp_path / "a.csv") == csv(tmp_path / "b.csv")
 
 
 def test_max_step_bounds_the_steps_and_the_summary_reports_them():
-    table, summary, _ = run(Adaptive(Jacobi(), tolerance=1e-2, max_step=0.1), BASE)
+    table, summary, _ = run(Adaptive(Jacobi(), absolute_tolerance=1e-2, max_step=0.1), BASE)
     largest = np.max(np.diff(table.times))
     assert largest <= 0.1 and summary.largest_step == largest / 2
     assert summary.accepted_steps == len(table.times) - 1

@@ -97,7 +97,7 @@ def test_adaptive_run_rolls_fmus_back_and_equals_its_replay(lag_fmu):
 
     base, stop = 2.0**-12, 2.0
     table = Table()
-    summary = Execution(chain(), Adaptive(Jacobi(), tolerance=1e-3, initial_step=1.0,
+    summary = Execution(chain(), Adaptive(Jacobi(), absolute_tolerance=1e-3, initial_step=1.0,
                                                  watch=("second.y",)), base,
                         0.0, stop, observers=[Recorder(["second.y"], sinks=[table])]).run()
     assert summary.rejected_steps > 0 and table.times[-1] == stop

@@ -15,13 +15,13 @@ from cosim.engine import (
     PythonComponent, Recorder, System, Table, Variable,
 )
 from cosim.engine import group
-from cosim.engine.algorithm import Coupling
+from cosim.engine.coupling import coupling as make_coupling
 from tests.engine.engine_models import LinearState
 
 pytestmark = pytest.mark.slow
 
 MUSCLES = 3
-PATHS = {"python": Jacobi(native=False), "native": Jacobi(parallel=False), "parallel": Jacobi()}
+PATHS = {"python": Jacobi(native=False), "native": Jacobi(one_thread=True), "parallel": Jacobi()}
 
 
 class Motion(PythonComponent):
@@ -133,9 +133,9 @@ def test_a_failing_fmu_raises_the_same_error_through_the_native_group(fmu_dir):
 
 def test_a_do_step_at_a_wrong_time_fails_alike(fmu_dir):
     errors = []
-    for algorithm in (Jacobi(native=False), Jacobi(parallel=False)):
+    for algorithm in (Jacobi(native=False), Jacobi(one_thread=True)):
         system = walking(fmu_dir)
-        coupling = Coupling(system, algorithm, 1e-3)
+        coupling = make_coupling(system, algorithm, 1e-3)
         for component in system.components:
             component.setup(0.0, 1.0)
         try:
@@ -185,7 +185,7 @@ EXTRAPOLATED = {
 def paths(algorithm):
     """The Python path, the native group on one thread and with its worker, for ``algorithm``."""
     return {"python": replace(algorithm, native=False),
-            "native": replace(algorithm, parallel=False), "parallel": algorithm}
+            "native": replace(algorithm, one_thread=True), "parallel": algorithm}
 
 
 @pytest.mark.parametrize("algorithm", EXTRAPOLATED.values(), ids=EXTRAPOLATED.keys())
@@ -200,15 +200,15 @@ def test_extrapolated_inputs_are_identical_on_the_native_path(fmu_dir, algorithm
         np.testing.assert_array_equal(outputs, results["python"][0])
     assert np.ptp(results["python"][0], axis=1).min() > 0
     if "fmi2" in str(fmu_dir):  # the FMUs take the first derivatives, and they matter
-        held = run(fmu_dir, replace(algorithm, parallel=False), stop=stop, lag=True,
+        held = run(fmu_dir, replace(algorithm, one_thread=True), stop=stop, lag=True,
                    capable_fmus=False)[0]
         assert not np.array_equal(held, results["python"][0])
 
 
 def test_adaptive_steps_with_extrapolation_are_identical_on_the_native_path(fmu_dir):
     def adaptive(native):
-        return Adaptive(Jacobi(extrapolation_order=1, native=native, parallel=False),
-                        tolerance=1e-7, max_step=8e-3)
+        return Adaptive(Jacobi(extrapolation_order=1, native=native, one_thread=True),
+                        absolute_tolerance=1e-7, max_step=8e-3)
     python, native = (run(fmu_dir, adaptive(flag), stop=0.1, lag=True) for flag in (False, True))
     assert python[1] is None and native[1] is None and all(native[2])
     np.testing.assert_array_equal(native[0], python[0])

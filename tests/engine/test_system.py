@@ -6,7 +6,7 @@ from tests.engine.engine_models import Affine, Integrator, LinearState, Source
 from cosim.engine import (
     Causality, Connection, ConnectionCheckError, GaussSeidel, PythonComponent, System, Variable,
 )
-from cosim.engine.algorithm import Coupling
+from cosim.engine.coupling import coupling
 
 
 def test_unknown_component_is_named():
@@ -68,6 +68,6 @@ def test_dependency_order_follows_connections_and_breaks_cycles_by_declaration()
 
 def test_gauss_seidel_order_can_be_given_and_is_checked():
     system = System([Pass("a"), Pass("b")], [Connection("a.y", "b.u")])
-    assert Coupling(system, GaussSeidel(order=("b", "a")), 0.1).order == ("b", "a")
+    assert coupling(system, GaussSeidel(order=("b", "a")), 0.1).order == ("b", "a")
     with pytest.raises(Exception, match="must name every component exactly once"):
-        Coupling(system, GaussSeidel(order=("a",)), 0.1)
+        coupling(system, GaussSeidel(order=("a",)), 0.1)

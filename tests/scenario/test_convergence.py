@@ -53,7 +53,7 @@ def test_adaptive_steps_reach_fine_step_accuracy_with_fewer_steps():
     signals = ["leg.hip_x", "leg.hip_z", "leg.q_hip", "leg.q_knee", "leg.q_ankle"]
     fixed, _, fixed_steps = cosimulate(with_simulation(s, step=0.0005), signals)
     adaptive, _, adaptive_steps = cosimulate(  # time base 0.25 ms, extrapolation 1 (the default)
-        with_simulation(s, step=0.00025, adaptive=AdaptiveSettings(tolerance=1e-3, max_step=0.004)), signals)
+        with_simulation(s, step=0.00025, adaptive=AdaptiveSettings(relative_tolerance=1e-3, max_step=0.004)), signals)
     fixed_error = errors(fixed, monolithic.simulate(s, fixed["time"].to_numpy()))["hip_error_m"]
     adaptive_error = errors(adaptive, monolithic.simulate(s, adaptive["time"].to_numpy()))["hip_error_m"]
     assert adaptive_error <= fixed_error  # measured 7.4e-6 m against 2.3e-5 m

@@ -89,7 +89,7 @@ def test_one_thread_gives_the_same_results(results, tmp_path):
     one = tmp_path / "one.csv"
     assert main(["run", str(SCENARIOS / "stance_push.yaml"), "-o", str(one), "-q", "--one-thread"]) == 0
     assert one.read_bytes() == results["stance_push"].read_bytes()
-    assert json.loads(one.with_name(one.name + ".json").read_text())["parallel"] is False
+    assert json.loads(one.with_name(one.name + ".json").read_text())["one_thread"] is True
 
 
 @pytest.mark.slow
