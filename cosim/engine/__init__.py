@@ -46,6 +46,7 @@ from .errors import (
     ConnectionCheckError,
     ConvergenceError,
     CosimError,
+    FmuFileError,
 )
 from .events import Event, Ramp, SetValue
 from .execution import Execution, RunSummary
@@ -70,6 +71,7 @@ __all__ = [
     "Event",
     "Execution",
     "FmuComponent",
+    "FmuFileError",
     "describe_fmu",
     "GaussSeidel",
     "Iteration",

@@ -14,6 +14,14 @@ class ConfigurationError(CosimError):
     """A system, algorithm, event or observer is set up inconsistently (found before the run)."""
 
 
+class FmuFileError(ConfigurationError):
+    """A file given as an FMU that is not a usable FMU: missing, not a zip archive, truncated,
+    without or with a broken modelDescription.xml, without a binary for this platform, or
+    naming its shared library by anything but a plain C identifier (exit code 2)."""
+
+    exit_code = 2
+
+
 class ConnectionCheckError(ConfigurationError):
     """A connection names an unknown component or variable, or links incompatible variables."""
 

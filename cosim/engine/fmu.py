@@ -20,8 +20,12 @@ from __future__ import annotations
 import itertools
 import copy
 import functools
+import os
+import re
 import shutil
+import tempfile
 import threading
+import zipfile
 import weakref
 from collections import deque
 from collections.abc import Mapping, Sequence
@@ -36,7 +40,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy import fmi2, fmi3
 
 from . import group
-from .errors import ComponentError, ConfigurationError
+from .errors import ComponentError, ConfigurationError, FmuFileError
 from .variables import Causality, Variable, VariableType
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -108,13 +112,84 @@ class FmuHandle:
 def _model_description(path: Path):
     """FMPy's (read-only) model description of an FMU file, parsed once per file version: the
     walking system has 36 instances of two FMUs."""
+    if not path.exists():
+        raise FmuFileError(f"{path}: no such FMU")
     stat = path.stat()
     return _parsed_description(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
 
 
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+"""What a modelIdentifier may be: it names the shared library binaries/<platform>/<id>.so,
+so a '../' or a '/' in it would load a library from outside the FMU."""
+
+
 @functools.lru_cache(maxsize=64)
 def _parsed_description(path: str, size: int, mtime_ns: int):
-    return fmpy.read_model_description(path)
+    return read_description(Path(path))
+
+
+def read_description(path: Path):
+    """FMPy's model description of an FMU file or extracted folder, checked to be one this
+    module can load; anything else is an FmuFileError naming the file and what is wrong."""
+    if path.is_dir():
+        if not (path / "modelDescription.xml").is_file():
+            raise FmuFileError(f"{path}: not an FMU (a folder without modelDescription.xml)")
+    elif not path.is_file():
+        raise FmuFileError(f"{path}: not an FMU (not a regular file)")
+    else:
+        try:
+            with zipfile.ZipFile(path) as archive:
+                names = set(archive.namelist())
+        except (zipfile.BadZipFile, OSError) as error:
+            what = "an empty file" if path.stat().st_size == 0 else "not a zip archive, or a truncated one"
+            raise FmuFileError(f"{path}: not an FMU ({what})") from None
+        if "modelDescription.xml" not in names:
+            raise FmuFileError(f"{path}: not an FMU (no modelDescription.xml in the archive)")
+    try:
+        model = fmpy.read_model_description(str(path))
+    except Exception as error:  # lxml, zlib, zipfile or FMPy's own validation: all the file's fault
+        detail = " ".join(str(error).split()) or type(error).__name__
+        raise FmuFileError(f"{path}: broken modelDescription.xml: {detail}") from None
+    for interface in (model.coSimulation, model.modelExchange):
+        identifier = interface.modelIdentifier if interface is not None else None
+        if identifier is not None and not _IDENTIFIER.fullmatch(identifier):
+            raise FmuFileError(f"{path}: modelIdentifier {identifier!r} is not a plain C identifier "
+                               "(it names the shared library to load; refused)")
+    return model
+
+
+def _library_member(model) -> str:
+    """The FMU's shared library for this platform, as a path inside the FMU (FMPy's layout)."""
+    platform = fmpy.platform if model.fmiVersion.startswith("2") else fmpy.platform_tuple
+    return f"binaries/{platform}/{model.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+
+
+def _has_member(path: Path, member: str) -> bool:
+    if path.is_dir():
+        return (path / member).is_file()
+    with zipfile.ZipFile(path) as archive:
+        return member in archive.namelist()
+
+
+def _load(slave_class: type, folder: str, options: dict):
+    """FMPy's object for an extracted FMU. FMPy changes into the library's folder to load it
+    and does not change back when loading fails: the working directory is restored here."""
+    cwd = os.getcwd()
+    try:
+        return slave_class(unzipDirectory=folder, **options)
+    finally:
+        os.chdir(cwd)
+
+
+def _extract(path: Path) -> str:
+    """A new temporary folder with the FMU's files (removed again if extraction fails)."""
+    folder = tempfile.mkdtemp(prefix=f"cosim-{path.stem}-")
+    try:
+        fmpy.extract(str(path), unzipdir=folder)
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return folder
 
 
 class _SharedFmus:
@@ -137,9 +212,9 @@ class _SharedFmus:
         with self._lock:
             entry = self._entries.get(key)
             if entry is None:
-                folder = fmpy.extract(str(path))
+                folder = _extract(path)
                 try:
-                    first = slave_class(unzipDirectory=folder, **options)
+                    first = _load(slave_class, folder, options)
                 except BaseException:
                     shutil.rmtree(folder, ignore_errors=True)
                     raise
@@ -186,12 +261,15 @@ class FmuComponent:
         self.model = _model_description(self.path)
         self._major = self.model.fmiVersion.split(".")[0]
         if self._major not in _FMI:
-            raise ConfigurationError(
-                f"component '{name}': FMI {self.model.fmiVersion} is not supported (2.0, 3.0 are)"
+            raise FmuFileError(
+                f"{path}: FMI {self.model.fmiVersion} is not supported (2.0, 3.0 are; component '{name}')"
             )
         self._fmi = _FMI[self._major]
         if self.model.coSimulation is None:
-            raise ConfigurationError(f"component '{name}': '{path}' is not a Co-Simulation FMU")
+            raise FmuFileError(f"{path}: not a Co-Simulation FMU (component '{name}')")
+        library = _library_member(self.model)
+        if not _has_member(self.path, library):
+            raise FmuFileError(f"{path}: no binary for this platform ({library})")
         self._scalars = {
             v.name: v for v in self.model.modelVariables
             if v.causality in _CAUSALITIES and _value_type(v.type) is not None and not v.dimensions
@@ -299,7 +377,7 @@ class FmuComponent:
         slave_class = fmi2.FMU2Slave if self._major == "2" else fmi3.FMU3Slave
         try:
             if self.path.is_dir():
-                self._fmu = slave_class(unzipDirectory=str(self.path), **options)
+                self._fmu = _load(slave_class, str(self.path), options)
             else:
                 self._shared, self._fmu = _SHARED.acquire(self.path, slave_class, options)
             if self._major == "2":
@@ -529,9 +607,7 @@ def describe_fmu(path: str | Path) -> str:
     """A readable summary of an FMU: model, FMI version, capabilities and every variable with
     causality, unit, start value and description (`cosim info`)."""
     path = Path(path)
-    if not path.exists():
-        raise ConfigurationError(f"{path}: no such FMU")
-    model = fmpy.read_model_description(str(path))
+    model = _model_description(path)
     cosimulation = model.coSimulation
     lines = [
         f"{model.modelName}  (FMI {model.fmiVersion} Co-Simulation{'' if cosimulation else ' not supported'})",

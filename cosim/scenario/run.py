@@ -58,6 +58,15 @@ def sidecar_path(csv: Path) -> Path:
     return csv.with_name(csv.name + ".json")
 
 
+def failure_line(error: CosimError) -> str:
+    """The cause of a failed run on one line: a component's error with the last message
+    its FMU logged (often the only place the cause is named, e.g. a failed instantiation)."""
+    if not isinstance(error, ComponentError):
+        return " ".join(str(error).split())
+    last = f"; FMU log: {' '.join(error.log[-1].split())}" if error.log else ""
+    return error.summary + last
+
+
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None,
              parallel: bool = True) -> dict:
     """Run the scenario file; return the sidecar's content (``parallel``: see
@@ -106,11 +115,11 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     meta["wall_time_s"] = wall
     meta["real_time_factor"] = (end_time - sim.start_time) / wall if wall > 0 else None
     sidecar_path(csv).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    kept = f" (partial results kept in {csv})" if csv.exists() else f" (no results; the run is described in {sidecar_path(csv)})"
     if isinstance(failure, KeyboardInterrupt):
-        raise RunInterrupted(f"interrupted (partial results kept in {csv})") from None
+        raise RunInterrupted(f"interrupted{kept}") from None
     if isinstance(failure, CosimError):
-        raise RunFailed(f"{failure.summary if isinstance(failure, ComponentError) else failure} "
-                        f"(partial results kept in {csv})", failure) from failure
+        raise RunFailed(f"{failure_line(failure)}{kept}", failure) from failure
     if failure is not None:
         raise failure
     return meta

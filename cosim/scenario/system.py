@@ -16,6 +16,7 @@ The external force inputs leg.F_ext_x / F_ext_z are driven by engine events only
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from cosim.engine import (
     ConnectionCheckError,
     Connection,
     FmuComponent,
+    FmuFileError,
     GaussSeidel,
     Iteration,
     Jacobi,
@@ -128,7 +130,7 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
     gait = GaitParameters(step_length=g.step_length, step_period=s.step_period, clearance=g.clearance,
                           hip_height=g.hip_height, n_steps=s.n_steps)
     muscle = {**muscle_defaults, **s.muscle}
-    K, K3, K_tendon = muscle["K"], muscle["K3"], muscle["K_tendon"]
+    K, K3, K_tendon = (muscle[name] for name in MUSCLE_LAW)
     control = ControlParameters(
         kp=s.control.kp, kd=s.control.kd,
         distribution=DistributionParameters(method=s.distribution, pretension=tuple(s.co_contraction),
@@ -137,6 +139,10 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
         rate_step=s.control.rate_step,
     )
     return params, gait, control
+
+
+MUSCLE_LAW = ("K", "K3", "K_tendon")
+"""The Muscle FMU parameters the controller's static muscle law takes over."""
 
 
 def push_breakpoints(s: Scenario) -> list[float]:
@@ -326,6 +332,14 @@ class Models:
     muscle: Path
 
 
+MODEL_KEYS = {"drive": "MotorDrive", "muscle": "Muscle"}
+"""`fmus:` key -> the model it stands for."""
+DRIVE_PARAMETERS = ("Kp", "Kd", "ratio", "r_drum")
+"""The MotorDrive FMU parameters `drive_start_values` sets or reads."""
+DRIVE_ANGLE = "motor.phi"
+"""The MotorDrive variable whose start value puts the cable at its initial position."""
+
+
 def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     """The MotorDrive and Muscle FMU files: explicit ones from the scenario (relative to
     `base`, the scenario's folder), else built on demand (when out of date) into <repo>/fmus."""
@@ -338,7 +352,7 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
             if not path.exists():
                 raise ModelError(("fmus", key), f"FMU file '{path}' does not exist")
             explicit[key] = path
-    missing = [model for key, model in (("drive", "MotorDrive"), ("muscle", "Muscle")) if key not in explicit]
+    missing = [model for key, model in MODEL_KEYS.items() if key not in explicit]
     built = {}
     if missing:
         from cosim.toolchain.builder import build_all
@@ -346,6 +360,30 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
         for result in build_all(REPO / "modelica", REPO / "fmus", fmi_version=2, only=missing):
             built[result.model] = result.fmu
     return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"])
+
+
+def _probe(path: Path, key: str, parameters: tuple[str, ...], variables: tuple[str, ...] = ()) -> FmuComponent:
+    """The FMU of `fmus.<key>` read (not loaded), with the ``parameters`` and other
+    ``variables`` the leg system sets or reads; a broken or different FMU is a ModelError
+    at that key."""
+    try:
+        component = FmuComponent(path, f"probe_{key}")
+    except FmuFileError as error:
+        raise ModelError(("fmus", key), str(error)) from None
+    found = component.variables
+    lacking = [f"parameter {n}" for n in parameters
+               if n not in found or found[n].causality is not Causality.PARAMETER]
+    lacking += [f"variable {n}" for n in variables if n not in found]
+    if lacking:
+        raise ModelError(("fmus", key), f"{path} is not a {MODEL_KEYS[key]} FMU: missing {', '.join(lacking)}")
+    return component
+
+
+def _component_key(message: str) -> tuple:
+    """The `fmus:` key path of the FMU a system error is about: `fmus.drive` or
+    `fmus.muscle` if it names components of one of them only, else `fmus`."""
+    kinds = set(re.findall(r"\b(drive|muscle)_\w", message))
+    return ("fmus", *kinds) if len(kinds) == 1 else ("fmus",)
 
 
 def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> None:
@@ -380,7 +418,7 @@ def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, 
     values.update(s.motor)
     ratio = values.get("ratio", defaults["ratio"])
     r_drum = values.get("r_drum", defaults["r_drum"])
-    values["motor.phi"] = x0 * ratio / r_drum
+    values[DRIVE_ANGLE] = x0 * ratio / r_drum
     return values
 
 
@@ -394,9 +432,9 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     """The engine System, events and recorded outputs of scenario `s`. Raises ModelError
     (with the YAML key path) for a parameter or output the models do not have."""
     models = fmu_paths(s, base)
-    probe = FmuComponent(models.drive, "probe_drive")
+    probe = _probe(models.drive, "drive", DRIVE_PARAMETERS, (DRIVE_ANGLE,))
     _check_parameters(probe, s.motor, "motor")
-    muscle_probe = FmuComponent(models.muscle, "probe_muscle")
+    muscle_probe = _probe(models.muscle, "muscle", MUSCLE_LAW)
     _check_parameters(muscle_probe, s.muscle, "muscle")
     try:
         leg = LegComponent(s, {name: v.start for name, v in muscle_probe.variables.items()})
@@ -430,10 +468,10 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     try:
         system = System(components, connections)
     except ConnectionCheckError as error:  # FMUs whose variables do not fit the leg system
-        raise ModelError(("fmus",), str(error)) from None
+        raise ModelError(_component_key(str(error)), str(error)) from None
     loose = [v for v in system.unconnected_inputs() if not v.startswith("leg.F_ext_")]
     if loose:
-        raise ModelError(("fmus",), f"inputs left unconnected: {', '.join(loose)}")
+        raise ModelError(_component_key(" ".join(loose)), f"inputs left unconnected: {', '.join(loose)}")
     outputs = s.outputs if s.outputs is not None else default_outputs(s)
     names = {c.name: c for c in components}
     for i, ref in enumerate(outputs):

@@ -14,7 +14,7 @@ VARIANTS = {
     "extra_input": (
         'input Real v_joint(unit = "m/s") "Joint-side velocity";',
         'input Real v_joint(unit = "m/s") "Joint-side velocity";\n  input Real extra(unit = "N") "Not driven";',
-        "fmus: inputs left unconnected: muscle_e2.extra, muscle_f2.extra",
+        "fmus.muscle: inputs left unconnected: muscle_e2.extra, muscle_f2.extra",
     ),
     "unit_mismatch": (
         'input Real x_motor(unit = "m")',
