@@ -47,6 +47,7 @@ from .errors import (
     ConvergenceError,
     CosimError,
     FmuFileError,
+    TerminationRequested,
 )
 from .events import Event, Ramp, SetValue
 from .execution import Execution, RunSummary
@@ -84,6 +85,7 @@ __all__ = [
     "RunInfo",
     "RunSummary",
     "SetValue",
+    "TerminationRequested",
     "Sink",
     "System",
     "Table",

@@ -43,7 +43,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .component import Component
-from .errors import ComponentError, ConfigurationError, ConvergenceError, CosimError
+from .errors import (ComponentError, ConfigurationError, ConvergenceError, CosimError,
+                     TerminationRequested)
 from .extrapolation import midpoint_weights, start_derivative_weights
 from .group import Group, library
 from .system import Link, System
@@ -382,7 +383,7 @@ class Coupling:
             if error.time is not None:
                 raise
             raise error.at_time(time) from error
-        except CosimError:
+        except (CosimError, TerminationRequested):
             raise
         except Exception as error:
             raise ComponentError(

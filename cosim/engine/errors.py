@@ -68,3 +68,15 @@ class ComponentError(CosimError):
 
 class ConvergenceError(CosimError):
     """Iterative coupling did not converge within its iteration limit."""
+
+
+class TerminationRequested(Exception):
+    """A component asked to end the simulation in its step from ``time`` (s): FMI 2
+    fmi2Discard with fmi2GetBooleanStatus(fmi2Terminated) true, FMI 3 doStep's
+    terminateSimulation. Not an error: the execution ends the run cleanly at ``time``, the
+    last communication point every component reached."""
+
+    def __init__(self, component: str, time: float) -> None:
+        self.component = component
+        self.time = time
+        super().__init__(f"terminated by {component} at t={time:.9g} s")

@@ -13,7 +13,9 @@ one of three step plans:
 
 If anything fails (or Ctrl-C), observers are told the run ended early, the coupling is
 closed (its native worker stopped), the components are terminated and the exception is
-re-raised.
+re-raised. A component's request to terminate (``TerminationRequested``) is no failure: the
+run ends cleanly at the last communication point every component reached (the start of the
+step in which the request came) and the summary says who ended it.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from itertools import repeat
 import numpy as np
 
 from .algorithm import Adaptive, Algorithm, Coupling, CouplingStatistics
-from .errors import ConfigurationError
+from .errors import ConfigurationError, TerminationRequested
 from .events import Event, EventSchedule
 from .observers import Observer, RunInfo
 from .system import System
@@ -52,6 +54,9 @@ class RunSummary:
     steps_over_tolerance: int = 0
     smallest_step: float = 0.0
     largest_step: float = 0.0
+    terminated: str | None = None
+    """"terminated by <component> at t=... s" if a component ended the run before the stop
+    time (``end_time`` is then that time), else None."""
 
 
 class Execution:
@@ -110,7 +115,9 @@ class Execution:
         components = self.system.components
         started: list = []
         notified: tuple[Observer, ...] = ()
+        terminated: TerminationRequested | None = None
         self.time_reached = self.start_time  # s, the end of the last completed step (public: read after a failure)
+        self._completed = 0  # communication steps completed
         try:
             for component in components:
                 component.setup(self.start_time, self._stop_time)
@@ -124,10 +131,13 @@ class Execution:
                 notified += (observer,)
             for observer in self._observers:
                 observer.step_completed(0, self.start_time)
-            if self._adaptive is not None:
-                self._adaptive_loop(self._adaptive)
-            else:
-                self._loop()
+            try:
+                if self._adaptive is not None:
+                    self._adaptive_loop(self._adaptive)
+                else:
+                    self._loop()
+            except TerminationRequested as request:
+                terminated = request
         except BaseException as error:
             time = self.time_reached
             reason = f"{type(error).__name__}: {error}"
@@ -138,12 +148,15 @@ class Execution:
             raise
         self.coupling.close()
         self._terminate(started, quiet=False)
-        end_time = self.time(self.step_count)
+        end_time = self.time(self.step_count) if terminated is None else self.time_reached
         for observer in self._observers:
             observer.simulation_finished(end_time)
         steps, accepted, rejected, over, smallest, largest = self._counts
+        if terminated is not None:
+            steps = self._completed
         return RunSummary(steps, end_time, self.coupling.statistics, accepted, rejected, over,
-                          smallest * self.step_size, largest * self.step_size)
+                          smallest * self.step_size, largest * self.step_size,
+                          None if terminated is None else str(terminated))
 
     def _loop(self) -> None:
         """Fixed steps of one tick, or the given step sequence."""
@@ -159,7 +172,7 @@ class Execution:
             coupling.step(index, time, ticks)
             tick += ticks
             time = start + tick * h
-            self.time_reached = time
+            self.time_reached, self._completed = time, index + 1
             if observers:
                 for observer in observers:
                     observer.step_completed(tick, time)
@@ -206,7 +219,7 @@ class Execution:
                 coupling.step(index, time, 1)
                 tick, index, smallest = tick + 1, index + 1, 1
                 largest = max(largest, 1)
-                self._notify(observers, tick)
+                self._notify(observers, tick, index)
                 continue
             for position, component in enumerate(components):
                 states[position] = component.get_state(states[position])
@@ -239,12 +252,12 @@ class Execution:
             proposed = h << 1 if factor >= 2.0 else (h if factor >= 1.0 else max(2, h >> 1))
             wanted = min(largest_h, max(proposed, wanted) if clipped and error <= 1.0
                          else proposed)
-            self._notify(observers, tick)
+            self._notify(observers, tick, index)
         self._counts = (index, accepted, rejected, over, smallest, largest)
 
-    def _notify(self, observers: tuple[Observer, ...], tick: int) -> None:
+    def _notify(self, observers: tuple[Observer, ...], tick: int, index: int) -> None:
         time = self.start_time + tick * self.step_size
-        self.time_reached = time
+        self.time_reached, self._completed = time, index
         for observer in observers:
             observer.step_completed(tick, time)
 

@@ -40,11 +40,11 @@ from fmpy.fmi1 import FMICallException
 from fmpy import fmi2, fmi3
 
 from . import group
-from .errors import ComponentError, ConfigurationError, FmuFileError
+from .errors import ComponentError, ConfigurationError, FmuFileError, TerminationRequested
 from .variables import Causality, Variable, VariableType
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-_WARNING = 1
+_WARNING, _DISCARD = 1, 2
 _CAUSALITIES = {
     "input": Causality.INPUT,
     "output": Causality.OUTPUT,
@@ -433,11 +433,21 @@ class FmuComponent:
         status = self._do_step(self._instance, time, step_size, self._forward_only.value,
                                *self._step_outputs)
         if status > _WARNING:
-            raise self._failure(self._fmi.do_step, status)
+            raise self._step_failure(status)
         if self._termination is not None and self._termination.value:
-            raise ComponentError(self.name, self._fmi.do_step, "the FMU requested termination",
-                                 time, tuple(self.log))
+            raise TerminationRequested(self.name, time)
         self._clock.value = time + step_size
+
+    def _step_failure(self, status: int) -> ComponentError | TerminationRequested:
+        """A doStep status worse than Warning: FMI 2's fmi2Discard is a termination request
+        if fmi2GetBooleanStatus(fmi2Terminated) says so, anything else a failure."""
+        if status == _DISCARD and self._major == "2":
+            terminated = fmi2.fmi2Boolean()
+            if (self._fmu.dll.fmi2GetBooleanStatus(self._instance, fmi2.fmi2Terminated,
+                                                   byref(terminated)) <= _WARNING
+                    and terminated.value):
+                return TerminationRequested(self.name, self._clock.value)
+        return self._failure(self._fmi.do_step, status)
 
     def get_state(self, reuse=None):
         state = reuse if reuse is not None else self._fmi.state_type()
@@ -491,11 +501,12 @@ class FmuComponent:
             time=addressof(self._clock), forward_only=addressof(self._forward_only),
         )
 
-    def group_failure(self, call: int, status: int) -> ComponentError:
+    def group_failure(self, call: int, status: int) -> ComponentError | TerminationRequested:
         """The error of a failed group ``call`` (``group.SET`` ...), as this class raises it."""
         if call == group.TERMINATE:
-            return ComponentError(self.name, self._fmi.do_step, "the FMU requested termination",
-                                  self._clock.value, tuple(self.log))
+            return TerminationRequested(self.name, self._clock.value)
+        if call == group.DO_STEP:
+            return self._step_failure(status)
         functions = {group.SET: self._fmi.set_real, group.DO_STEP: self._fmi.do_step,
                      group.GET: self._fmi.get_real,
                      group.SET_DERIVATIVES: "fmi2SetRealInputDerivatives"}

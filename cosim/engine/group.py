@@ -140,7 +140,8 @@ class Group:
         self._start(self._handle, time, step_size)
 
     def finish(self):
-        """Complete the round; the ComponentError of the first failing member, or None."""
+        """Complete the round; the ComponentError (or TerminationRequested) of the first
+        failing member, or None."""
         failed = self._finish(self._handle)
         if failed < 0:
             return None

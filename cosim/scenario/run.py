@@ -2,7 +2,8 @@
 
 The sidecar ``<csv>.json`` holds the validated scenario, the SHA-256 of the scenario file,
 tool and dependency versions, the algorithm, step, units per column, wall time, real-time
-factor (simulated s per wall-clock s) and ``status``: "completed" or "ended early: ...".
+factor (simulated s per wall-clock s) and ``status``: "completed", "terminated by <component> at
+t=... s" (an FMU ended the run, see `Execution`) or "ended early: ...".
 It is written whether the run completes or not; the partial CSV stays.
 """
 
@@ -102,7 +103,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     failure: BaseException | None = None
     try:
         summary = execution.run()
-        meta["status"] = "completed"
+        meta["status"] = summary.terminated or "completed"
         meta["coupling"] = {k: v for k, v in vars(summary.coupling).items() if isinstance(v, (int, float))}
         end_time = summary.end_time
     except BaseException as error:  # noqa: BLE001 - re-raised below after the sidecar

@@ -12,6 +12,7 @@ from cosim.cli import main
 from cosim.scenario.loader import parse
 from cosim.scenario.system import build, push_events
 from cosim.engine import Ramp, SetValue
+from tests.engine.terminating import terminating_fmu
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
@@ -131,6 +132,24 @@ def test_failing_fmu_keeps_partial_csv(tmp_path, capsys):
     assert len(pd.read_csv(csv, comment="#")) > 10
     meta = json.loads(csv.with_name(csv.name + ".json").read_text())
     assert meta["status"].startswith("ended early: ComponentError")
+
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+@pytest.mark.slow
+def test_an_fmu_asking_to_terminate_ends_the_run_cleanly(fmu_dirs, tmp_path, capsys, version):
+    """The Muscle FMU asks to terminate in the step that passes 0.05 s: the run ends at 0.05 s
+    with exit 0, every row up to it kept, no end-early marker, the sidecar says who ended it."""
+    fmu = terminating_fmu(fmu_dirs[version] / "Muscle.fmu", 0.05, tmp_path / "Muscle.fmu")
+    scenario = tmp_path / "t.yaml"
+    scenario.write_text(f"name: t\nsimulation: {{stop_time: 0.2}}\nfmus:\n  muscle: {fmu}\n")
+    csv = tmp_path / "t.csv"
+    assert run(scenario, csv) == 0
+    assert "(terminated by muscle_e2 at t=0.05 s, 0.05 s simulated" in capsys.readouterr().out
+    assert not csv.read_text().splitlines()[-1].startswith("#")
+    times = pd.read_csv(csv)["time"].to_numpy()
+    assert times[-1] == pytest.approx(0.05, abs=1e-12) and len(times) == 51
+    meta = json.loads(csv.with_name(csv.name + ".json").read_text())
+    assert meta["status"] == "terminated by muscle_e2 at t=0.05 s" and meta["end_time"] == pytest.approx(0.05)
 
 
 @pytest.mark.slow
