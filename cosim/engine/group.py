@@ -12,8 +12,11 @@ failure is handed back to the failing member's component (``group_failure``), wh
 the error its own calls would have raised.
 
 The C source (``native/group.c``) is compiled at first use with ``$CC`` (default gcc) into
-``$XDG_CACHE_HOME/cosim`` (default ``~/.cache/cosim``) under the hash of source and flags,
-written to a temporary file and renamed, so parallel processes share one build. Without a
+``$XDG_CACHE_HOME/cosim`` (default ``~/.cache/cosim``) under the hash of source, flags and
+compiler (its path and ``--version``), written to a temporary file and renamed, so parallel
+processes share one build. The library's SHA-256 is recorded next to it at build time
+(``<library>.sha256``) and checked before every load: a truncated, replaced or planted
+library is rebuilt, never loaded. Without a
 working compiler ``library()`` logs one line and returns None, and the engine steps FMUs
 through Python.
 """
@@ -75,26 +78,66 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
 
 
-def build(compiler: str, directory: Path) -> Path:
-    """The compiled library in ``directory``, compiled with ``compiler`` if not there yet."""
-    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()).hexdigest()[:16]
-    library = directory / f"group-{digest}.so"
-    if library.exists():
-        return library
-    if not shutil.which(compiler):
+def _compiler_identity(compiler: str) -> str:
+    """The compiler's resolved path and its ``--version`` text (part of the cache key)."""
+    path = shutil.which(compiler)
+    if not path:
         raise CosimError(f"no C compiler '{compiler}' (set CC)")
-    directory.mkdir(parents=True, exist_ok=True)
-    descriptor, scratch = tempfile.mkstemp(prefix=library.stem, suffix=".tmp", dir=directory)
+    result = subprocess.run([path, "--version"], capture_output=True, text=True)
+    return f"{os.path.realpath(path)}\n{result.stdout}"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _record(library: Path) -> Path:
+    """The SHA-256 of ``library`` as built, written next to it."""
+    return library.with_name(library.name + ".sha256")
+
+
+def _verified(library: Path) -> bool:
+    """Whether ``library`` is the one built here: it matches the SHA-256 recorded at build
+    time (a truncated library would kill the process with SIGBUS when loaded, a planted one
+    would run its code)."""
+    try:
+        return _record(library).read_text().strip() == _sha256(library)
+    except OSError:
+        return False
+
+
+def _replace_atomically(directory: Path, target: Path, write) -> None:
+    """``write(scratch)`` into a temporary file of ``directory``, then rename it to ``target``."""
+    descriptor, scratch = tempfile.mkstemp(prefix=target.stem, suffix=".tmp", dir=directory)
     os.close(descriptor)
     try:
+        write(scratch)
+        os.replace(scratch, target)
+    finally:
+        if os.path.exists(scratch):
+            os.remove(scratch)
+
+
+def build(compiler: str, directory: Path) -> Path:
+    """The compiled library in ``directory``, compiled with ``compiler`` unless a verified
+    build of this source, these flags and this compiler is there."""
+    identity = _compiler_identity(compiler)
+    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()
+                            + identity.encode()).hexdigest()[:16]
+    library = directory / f"group-{digest}.so"
+    if _verified(library):
+        return library
+    directory.mkdir(parents=True, exist_ok=True)
+
+    def compile_into(scratch: str) -> None:
         result = subprocess.run([compiler, *FLAGS, str(SOURCE), "-o", scratch],
                                 capture_output=True, text=True)
         if result.returncode != 0:
             raise CosimError(f"{compiler} failed: {result.stderr.strip()}")
-        os.replace(scratch, library)
-    finally:
-        if os.path.exists(scratch):
-            os.remove(scratch)
+        _replace_atomically(directory, _record(library),
+                            lambda record: Path(record).write_text(_sha256(Path(scratch)) + "\n"))
+
+    _replace_atomically(directory, library, compile_into)
     return library
 
 

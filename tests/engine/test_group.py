@@ -170,9 +170,9 @@ def test_without_a_compiler_the_engine_falls_back_to_python(fmu_dir, tmp_path, m
 def test_the_compiled_library_is_reused(tmp_path):
     built = group.build("gcc", tmp_path)
     stamp = built.stat().st_mtime_ns
-    assert group.build(str(tmp_path / "no-such-cc"), tmp_path) == built  # no compilation
+    assert group.build("gcc", tmp_path) == built  # no compilation
     assert built.stat().st_mtime_ns == stamp
-    assert [p.name for p in tmp_path.iterdir()] == [built.name]  # no scratch file left
+    assert sorted(p.name for p in tmp_path.iterdir()) == [built.name, built.name + ".sha256"]  # no scratch
 
 
 EXTRAPOLATED = {
