@@ -1,13 +1,49 @@
 """The leg's compiler: every float kernel of the leg package is a numba nopython function,
-compiled on first use and cached on disk next to its module (``__pycache__``).
+compiled on first use and cached on disk in ``__pycache__/leg-kernels-<hash>`` of this
+package.
 
 Kernels take floats, tuples of floats and float64 arrays only (parameters are packed into
 arrays, e.g. `kinematics.Chain.packed`), so a call from Python costs well under a
 microsecond and kernels call each other at native speed. ``NUMBA_DISABLE_JIT=1`` runs the
 same source as plain Python (for a debugger); results agree to rounding.
+
+numba checks a cached kernel against its own file only, so a kernel that inlined one from
+another file kept the old code after that file was edited. The cache folder is therefore
+named by a SHA-256 of every source file of this package: any edit starts a new cache (and
+the folders of other versions are removed). A ``NUMBA_CACHE_DIR`` given by the user is the
+parent of that folder instead of ``__pycache__``. This sets numba's process-wide cache
+folder (``numba.config.CACHE_DIR``) before the first kernel is made.
 """
 
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
+import numba
 from numba import njit
+
+PACKAGE = Path(__file__).resolve().parent
+
+
+def sources_hash(package: Path = PACKAGE) -> str:
+    """SHA-256 (16 hex digits) of the names and contents of the package's ``.py`` files."""
+    digest = hashlib.sha256()
+    for path in sorted(package.glob("*.py")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+def _cache_folder() -> Path:
+    base = Path(os.environ["NUMBA_CACHE_DIR"]) if os.environ.get("NUMBA_CACHE_DIR") else PACKAGE / "__pycache__"
+    folder = base / f"leg-kernels-{sources_hash()}"
+    for stale in base.glob("leg-kernels-*"):
+        if stale != folder and stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+    return folder
+
+
+numba.config.CACHE_DIR = str(_cache_folder())
 
 kernel = njit(cache=True, error_model="numpy")
 """Decorator of a leg kernel; float errors follow IEEE (inf/nan), as in numpy."""
