@@ -27,12 +27,13 @@ import functools
 import hashlib
 import logging
 import os
-import shutil
 import subprocess
 import tempfile
 import weakref
 from ctypes import CDLL, POINTER, Structure, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
+
+from cosim import compilers
 
 from .errors import CosimError
 
@@ -78,15 +79,6 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
 
 
-def _compiler_identity(compiler: str) -> str:
-    """The compiler's resolved path and its ``--version`` text (part of the cache key)."""
-    path = shutil.which(compiler)
-    if not path:
-        raise CosimError(f"no C compiler '{compiler}' (set CC)")
-    result = subprocess.run([path, "--version"], capture_output=True, text=True)
-    return f"{os.path.realpath(path)}\n{result.stdout}"
-
-
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -121,7 +113,9 @@ def _replace_atomically(directory: Path, target: Path, write) -> None:
 def build(compiler: str, directory: Path) -> Path:
     """The compiled library in ``directory``, compiled with ``compiler`` unless a verified
     build of this source, these flags and this compiler is there."""
-    identity = _compiler_identity(compiler)
+    identity = compilers.identity(compiler)
+    if identity is None:
+        raise CosimError(f"no C compiler '{compiler}' (set CC)")
     digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()
                             + identity.encode()).hexdigest()[:16]
     library = directory / f"group-{digest}.so"

@@ -4,7 +4,10 @@
              modelDescription.xml + binaries/ + sources/ --zip--> fmus/<Model>.fmu
 
 The FMU is written to a temporary file and renamed into place, so a failed build leaves the
-previous FMU untouched.
+previous FMU untouched; `build_all` replaces the FMUs of a folder all together or not at all.
+The build record (``.build-hashes.json``) holds, per FMU, the hash of its inputs, the C
+compiler (path and ``--version``) and the FMU's own SHA-256: an FMU replaced by another file
+or built by another compiler is rebuilt.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from cosim import __version__
+from cosim import __version__, compilers
 from cosim.errors import UserError
 from cosim.toolchain import codegen, frontend, model_description, symbolic
 
@@ -132,34 +135,58 @@ def models_in(modelica_dir: Path) -> list[Path]:
     return sorted(p for p in Path(modelica_dir).glob("*.mo") if f"model {p.stem}" in p.read_text())
 
 
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _up_to_date(fmu: Path, record, inputs: str, compiler: str | None) -> bool:
+    """Whether ``fmu`` is the one recorded as built from ``inputs`` (`source_hash`) by
+    ``compiler`` (`cosim.compilers.identity`; None: no compiler to rebuild with, so any),
+    unchanged since (its own SHA-256)."""
+    return (fmu.exists() and isinstance(record, dict) and record.get("inputs") == inputs
+            and (compiler is None or record.get("compiler") == compiler)
+            and record.get("sha256") == _sha256(fmu))
+
+
 def build_all(modelica_dir: Path, out_dir: Path, fmi_version: int = 2, force: bool = False,
               only: list[str] | None = None) -> list[BuildResult]:
-    """Builds every model of ``modelica_dir`` whose sources or toolchain changed (all with force)."""
+    """Builds every model of ``modelica_dir`` whose FMU is missing or replaced, or whose
+    sources, toolchain or C compiler changed (all with force). All or nothing: every stale
+    model is built into a scratch folder first, and the FMUs replace the old ones only when
+    all of them are built."""
     out_dir = Path(out_dir)
     cache_path = out_dir / CACHE_FILE
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     models = models_in(modelica_dir)
     if not models:
         raise ToolchainError(f"no Modelica models in {modelica_dir} (a file <Model>.mo defining model <Model>)")
+    compiler = compilers.identity(os.environ.get("CC", "gcc"))
     results, stale = [], []
     for model_file in models:
         if only and model_file.stem not in only:
             continue
         fmu = out_dir / f"{model_file.stem}.fmu"
         digest = source_hash(model_file, fmi_version)
-        if not force and fmu.exists() and cache.get(fmu.name) == digest:
+        if not force and _up_to_date(fmu, cache.get(fmu.name), digest, compiler):
             results.append(BuildResult(model_file.stem, fmu, rebuilt=False))
         else:
             stale.append((model_file, fmu, digest))
-    for model_file, _, _ in stale:  # every source is checked before any FMU is replaced
-        frontend.load(model_file)
-    for model_file, fmu, digest in stale:
-        build_fmu(model_file, out_dir, fmi_version)
-        cache[fmu.name] = digest
-        cache_path.write_text(json.dumps(cache, indent=1, sort_keys=True))
-        results.append(BuildResult(model_file.stem, fmu, rebuilt=True))
     if only:
-        missing = set(only) - {r.model for r in results}
+        missing = set(only) - {model_file.stem for model_file in models}
         if missing:
             raise ToolchainError(f"no Modelica model named {', '.join(sorted(missing))} in {modelica_dir}")
+    if not stale:
+        return results
+    for model_file, _, _ in stale:  # every source is checked before anything is compiled
+        frontend.load(model_file)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=out_dir) as scratch:
+        built = [build_fmu(model_file, Path(scratch), fmi_version) for model_file, _, _ in stale]
+        for (model_file, fmu, digest), new in zip(stale, built):
+            cache[fmu.name] = {"inputs": digest, "compiler": compiler, "sha256": _sha256(new)}
+            new.replace(fmu)
+            results.append(BuildResult(model_file.stem, fmu, rebuilt=True))
+        partial = Path(scratch) / CACHE_FILE
+        partial.write_text(json.dumps(cache, indent=1, sort_keys=True))
+        partial.replace(cache_path)
     return results

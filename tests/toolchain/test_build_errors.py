@@ -92,3 +92,56 @@ def test_failing_fmu_reports_variable_equation_and_time(tmp_path, fmi_version):
         fmpy.simulate_fmu(str(fmu), stop_time=0.05, output_interval=1e-3, start_values={"u": 3.0},
                           input=np.array([(0.0, 3.0), (0.0205, 3.0), (0.0205, 1.0)], dtype=signal.dtype), logger=logger)
     assert any("Newton iteration failed at t = 0.02" in m and "BlowUp.mo:7" in m for m in messages), messages
+
+
+SINGULAR = """model Zsingular
+  Real x(start = 1, fixed = true);
+  Real y;
+  Real z;
+equation
+  der(x) = -x + y;
+  y = 1;
+  2 * y = 2;
+end Zsingular;
+"""
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+@pytest.mark.slow
+def test_an_error_after_the_front_end_replaces_no_fmu(project):
+    """A structurally singular model passes the front end and fails in the numerics, after
+    the models before it (alphabetically) were compiled: none of their FMUs is replaced."""
+    fmus = project / "fmus"
+    before = _snapshot(fmus)
+    (project / "modelica" / "Zsingular.mo").write_text(SINGULAR)
+    result = cosim("build", "--force", cwd=project)
+    assert result.returncode != 0 and result.stderr.count("\n") == 1
+    assert "Zsingular.mo: the equations are structurally singular" in result.stderr
+    assert _snapshot(fmus) == before  # no FMU, record or scratch folder changed or left
+
+
+@pytest.mark.slow
+def test_a_replaced_fmu_is_rebuilt(project):
+    fmus = project / "fmus"
+    shutil.copy(fmus / "MotorDrive.fmu", fmus / "Muscle.fmu")
+    rebuilt = {r.model: r.rebuilt for r in build_all(project / "modelica", fmus)}
+    assert rebuilt == {"DCMotor": False, "MotorDrive": False, "Muscle": True}
+    assert fmpy.read_model_description(str(fmus / "Muscle.fmu")).modelName == "Muscle"
+
+
+@pytest.mark.slow
+def test_another_c_compiler_rebuilds(project, monkeypatch):
+    """CC names a compiler with another identity (a gcc wrapper reporting another version):
+    every FMU is rebuilt with it, and again when CC goes back."""
+    wrapper = project / "other-cc"
+    wrapper.write_text('#!/bin/sh\nif [ "$1" = --version ]; then echo "other-cc 1.0"; exit 0; fi\n'
+                       'exec gcc "$@"\n')
+    wrapper.chmod(0o755)
+    monkeypatch.setenv("CC", str(wrapper))
+    assert all(r.rebuilt for r in build_all(project / "modelica", project / "fmus"))
+    assert not any(r.rebuilt for r in build_all(project / "modelica", project / "fmus"))
+    monkeypatch.setenv("CC", "gcc")
+    assert all(r.rebuilt for r in build_all(project / "modelica", project / "fmus"))
