@@ -563,25 +563,39 @@ Status instance_get(Instance *inst, const unsigned *vr, size_t n, double *value)
 
 /* Inputs may be set in any phase before termination; parameters and start values only before
  * initialisation ends, except tunable parameters (all model parameters here) and the solver
- * settings, which may change between steps. States and algebraics are never set after start. */
+ * settings, which may change between steps. States and algebraics are never set after start.
+ * Every value must be finite and within its declared min..max. All values are checked before
+ * any is applied, so a call that fails changes nothing. */
 Status instance_set(Instance *inst, const unsigned *vr, size_t n, const double *value) {
     size_t k;
     for (k = 0; k < n; k++) {
         int index = (int)vr[k];
-        int computed = index < off_u() || (index >= off_xdot() && index < MODEL.n_values);
         if (vr[k] >= (unsigned)instance_n_values()) {
             instance_log(inst, STATUS_ERROR, "logStatusError", "set: unknown value reference %u", vr[k]);
             return STATUS_ERROR;
         }
-        if (computed && inst->state.phase == PHASE_STEPPING) {
+        if ((index < off_u() || (index >= off_xdot() && index < MODEL.n_values)) && inst->state.phase == PHASE_STEPPING) {
             instance_log(inst, STATUS_ERROR, "logStatusError", "set: %s is computed by the model and cannot be set while stepping",
                          value_name(index));
             return STATUS_ERROR;
         }
+        if (!isfinite(value[k])) {
+            instance_log(inst, STATUS_ERROR, "logStatusError", "set: %s = %g is not finite at t = %g s", value_name(index),
+                         value[k], inst->state.time);
+            return STATUS_ERROR;
+        }
+        if (value[k] < MODEL.min[index] || value[k] > MODEL.max[index]) {
+            instance_log(inst, STATUS_ERROR, "logStatusError", "set: %s = %g is outside its range [%g, %g] at t = %g s",
+                         value_name(index), value[k], MODEL.min[index], MODEL.max[index], inst->state.time);
+            return STATUS_ERROR;
+        }
+    }
+    for (k = 0; k < n; k++) {
+        int index = (int)vr[k];
         inst->state.values[index] = value[k];
-        inst->state.stale = 1;
         if (index >= off_p() && index < off_xdot()) inst->state.memory[MEM_LINEARISED] = 0.0; /* F changed */
     }
+    if (n) inst->state.stale = 1;
     return STATUS_OK;
 }
 

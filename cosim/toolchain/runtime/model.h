@@ -56,6 +56,9 @@ typedef struct {
     /* [N_SOLVER_SETTINGS] default solver settings (rtol, atol, h_max): the model's
      * experiment(Tolerance) annotation, else the toolchain's defaults (codegen.SOLVER_SETTINGS) */
     const double *solver_defaults;
+    /* [n_values + N_SOLVER_SETTINGS] the declared min and max of every variable by value
+     * reference (solver settings last), -INFINITY / INFINITY where none is declared */
+    const double *min, *max;
 } ModelInfo;
 
 extern const ModelInfo MODEL;
