@@ -132,7 +132,7 @@ def build_fmu(model_file: Path, out_dir: Path, fmi_version: int = 2) -> Path:
 
 def models_in(modelica_dir: Path) -> list[Path]:
     """The .mo files of a folder that define a model (one class per file, named like the file)."""
-    return sorted(p for p in Path(modelica_dir).glob("*.mo") if f"model {p.stem}" in p.read_text())
+    return sorted(p for p in Path(modelica_dir).glob("*.mo") if f"model {p.stem}".encode() in p.read_bytes())
 
 
 def _sha256(path: Path) -> str:

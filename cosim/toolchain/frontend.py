@@ -262,11 +262,85 @@ def check_syntax(path: Path, text: str) -> None:
             raise ModelicaError(path, line, column, message)
 
 
+TRANSLATED = {"variables", "continuous_equation_operations", "initialization_equation_operations",
+              "expressions", "predefined_string_declaration", "value_types", "flat_type_ids",
+              "value_type_provenance"}
+"""rumoca DAE storage this front end reads (or that only describes what it reads)."""
+EVENT_INDEX = {"relations", "conditions", "roots", "time_events"}
+"""Storage rumoca derives from the conditions of if-expressions (zero crossings, time
+instants): the if-expressions are translated and evaluated without event location, so
+these are not needed."""
+UNSUPPORTED = {
+    "event_actions": "a when-clause (reinit or assignment)",
+    "discrete_real_equations": "a discrete-time equation (when-clause or sampled)",
+    "discrete_value_owners": "a discrete variable",
+    "model_event_transactions": "a when-clause",
+    "initial_discrete_values": "a discrete variable",
+    "previous_values": "pre()",
+    "structured_roots": "an event condition",
+    "clocks": "a clock",
+    "clock_ownerships": "a clocked partition",
+    "delays": "delay()",
+    "terminals": "terminal()",
+    "domains": "an array (or a for-equation)",
+    "functions": "a function",
+    "initial_parameter_values": "a parameter computed at initialisation",
+}
+"""Storage kinds of rumoca's DAE that cosim does not translate, by the construct they come
+from. Any other storage kind that is not empty is refused too, so nothing is dropped."""
+
+
+def _read_text(path: Path) -> str:
+    """The source as text; a file that is not UTF-8 is a ModelicaError at the first bad byte."""
+    data = path.read_bytes()
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data[: error.start].count(b"\n") + 1
+        raise ModelicaError(path, line, None, f"the file is not UTF-8 text (byte 0x{data[error.start]:02x}); "
+                                              "Modelica sources are UTF-8") from None
+
+
+def _first_span(item) -> dict | None:
+    """The first source span found in a storage item (a nested dict of rumoca's IR)."""
+    if isinstance(item, dict):
+        if "span" in item and isinstance(item["span"], dict):
+            return item["span"]
+        for value in item.values():
+            span = _first_span(value)
+            if span is not None:
+                return span
+    elif isinstance(item, list):
+        for value in item:
+            span = _first_span(value)
+            if span is not None:
+                return span
+    return None
+
+
+def _refuse_untranslated(storage: dict, reader: "_GraphReader", path: Path) -> None:
+    """ModelicaError (file:line, construct) for the first item of a storage kind not translated."""
+    found = []
+    for kind, items in storage.items():
+        if kind in TRANSLATED or kind in EVENT_INDEX or not items:
+            continue
+        what = UNSUPPORTED.get(kind, f"a construct rumoca stores as {kind!r}")
+        for item in items if isinstance(items, list) else [items]:
+            name, line = reader.location(_first_span(item))
+            found.append((line or 0, name, what))
+    if found:
+        line, name, what = min(found)
+        raise ModelicaError(path.with_name(name), line or None, None,
+                            f"{what} is not supported by cosim's Modelica compiler (continuous-time models only)")
+
+
 def load(path: Path, model: str | None = None) -> FlatModel:
     """Compiles the Modelica class ``model`` (default: the file's stem) from ``path``."""
     path = Path(path)
     name = model or path.stem
-    text = path.read_text()
+    text = _read_text(path)
+    for neighbour in sorted(path.parent.glob("*.mo")):  # rumoca reads every file of the folder
+        _read_text(neighbour)
     check_syntax(path, text)
     try:
         compiled = rumoca.Session().load(str(path), model=name)
@@ -276,6 +350,7 @@ def load(path: Path, model: str | None = None) -> FlatModel:
     dae = compiled.to_dict(stage="dae")
     reader = _GraphReader(dae, path)
     storage = dae["storage"]
+    _refuse_untranslated(storage, reader, path)
     variables = []
     for raw in storage["variables"]:
         attributes = raw["attributes"]
@@ -304,13 +379,15 @@ def load(path: Path, model: str | None = None) -> FlatModel:
         found = []
         for operation in storage[key]:
             if "residual" not in operation:
-                raise ModelicaError(path, None, None, f"equation kind {next(iter(operation))!r} is not supported")
+                kind = next(iter(operation))
+                what = "an array equation" if kind == "structured" else f"an equation of kind {kind!r}"
+                name, line = reader.location(_first_span(operation))
+                raise ModelicaError(path.with_name(name), line or None, None,
+                                    f"{what} is not supported by cosim's Modelica compiler (scalar equations only)")
             body = operation["residual"]
             found.append(Equation(reader.tree(body["residual"]), *reader.location(body["provenance"].get("span"))))
         return tuple(found)
 
-    if storage["discrete_real_equations"] or storage["time_events"] or storage["clocks"] or storage["delays"]:
-        raise ModelicaError(path, None, None, "discrete-time equations, clocks, delays and when-clauses are not supported")
     return FlatModel(
         name=name, description=_model_description(text, name), source=path,
         variables=tuple(variables), equations=equations("continuous_equation_operations"),

@@ -214,9 +214,10 @@ def test_adaptive_steps_with_extrapolation_are_identical_on_the_native_path(fmu_
     np.testing.assert_array_equal(native[0], python[0])
 
 
-def drive_with_r_drum_as_input(fmu_dir, tmp_path):
-    """MotorDrive.fmu with its parameter r_drum declared an input: fmi2SetReal takes it (a
-    tunable parameter), fmi2SetRealInputDerivatives rejects it (not an input of the model)."""
+def drive_with_kd_as_input(fmu_dir, tmp_path):
+    """MotorDrive.fmu with its parameter Kd declared an input: fmi2SetReal takes it (a
+    tunable parameter, in its range [0, 1e5] V.s/m), fmi2SetRealInputDerivatives rejects it
+    (not an input of the model)."""
     edited = tmp_path / "MotorDrive.fmu"
     with zipfile.ZipFile(fmu_dir / "MotorDrive.fmu") as source, \
             zipfile.ZipFile(edited, "w") as target:
@@ -224,7 +225,7 @@ def drive_with_r_drum_as_input(fmu_dir, tmp_path):
             data = source.read(item)
             if item.filename == "modelDescription.xml":
                 text = data.decode()
-                line = next(line for line in text.splitlines() if 'name="r_drum"' in line)
+                line = next(line for line in text.splitlines() if 'name="Kd"' in line)
                 data = text.replace(line, line.replace(
                     'causality="parameter" variability="tunable" initial="exact"',
                     'causality="input" variability="continuous"')).encode()
@@ -234,11 +235,11 @@ def drive_with_r_drum_as_input(fmu_dir, tmp_path):
 
 def test_a_failing_set_input_derivatives_raises_the_same_error_through_the_group(fmu_dirs,
                                                                                  tmp_path):
-    drive = drive_with_r_drum_as_input(fmu_dirs[2], tmp_path)
+    drive = drive_with_kd_as_input(fmu_dirs[2], tmp_path)
     errors = []
     for algorithm in paths(Jacobi(extrapolation_order=1)).values():
         system = walking(fmu_dirs[2], drive=drive,
-                         extra=[Connection("motion.x_joint_1", "drive_1.r_drum")])
+                         extra=[Connection("motion.x_ref_1", "drive_1.Kd")])
         execution = Execution(system, algorithm, 1e-3, 0.0, 0.01)
         with pytest.raises(ComponentError) as raised:
             execution.run()
@@ -246,7 +247,9 @@ def test_a_failing_set_input_derivatives_raises_the_same_error_through_the_group
     python = errors[0]
     assert (python.component, python.function, python.time) == (
         "drive_1", "fmi2SetRealInputDerivatives", 0.0)
-    assert "value reference 21 is not an input" in python.log[-1]  # the FMU's own message
+    variables = FmuComponent(drive, "probe").model.modelVariables
+    reference = next(v.valueReference for v in variables if v.name == "Kd")
+    assert f"value reference {reference} is not an input" in python.log[-1]  # the FMU's own message
     for error in errors[1:]:
         assert (error.component, error.function, error.time, error.log, str(error)) == (
             python.component, python.function, python.time, python.log, str(python))

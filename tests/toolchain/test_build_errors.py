@@ -28,11 +28,18 @@ def project(tmp_path):
 @pytest.mark.parametrize("source, location, message", [
     ("model Syn\n  Real x;\nequation\n  der(x) = -x\nend Syn;\n", "Syn.mo:5:1", "unexpected `end`"),
     ("model Sem\n  Real x(start = 1);\nequation\n  der(x) = -y;\nend Sem;\n", "Sem.mo:4", "unresolved component reference: 'y'"),
-])
+    ("model Bounce\n  Real h(start = 1, fixed = true);\n  Real v(start = 0, fixed = true);\nequation\n"
+     "  der(h) = v;\n  der(v) = -9.81;\n  when h < 0 then\n    reinit(v, -0.8 * pre(v));\n  end when;\nend Bounce;\n",
+     "Bounce.mo:8", "a when-clause (reinit or assignment) is not supported"),
+    ("model Arr\n  Real x[2](each start = 1, each fixed = true);\nequation\n  der(x) = -x;\nend Arr;\n",
+     "Arr.mo:4", "an array (or a for-equation) is not supported"),
+    ("model Latin\n  Real x(start = 1) \"caf\xe9\";\nequation\n  der(x) = -x;\nend Latin;\n", "Latin.mo:2",
+     "the file is not UTF-8 text (byte 0xe9)"),
+], ids=["syntax", "semantics", "when-reinit", "array", "latin-1"])
 def test_modelica_error_is_one_line_with_location_and_keeps_earlier_fmus(project, source, location, message):
     before = {p.name: p.read_bytes() for p in (project / "fmus").glob("*.fmu")}
     name = location.split(".")[0]
-    (project / "modelica" / f"{name}.mo").write_text(source)
+    (project / "modelica" / f"{name}.mo").write_bytes(source.encode("latin-1"))
     result = cosim("build", "--force", cwd=project)
     assert result.returncode != 0
     assert result.stderr.strip().count("\n") == 0, result.stderr
