@@ -55,6 +55,8 @@ from .errors import (
     ConnectionCheckError,
     ConvergenceError,
     CosimError,
+    FmuFileError,
+    TerminationRequested,
 )
 from .events import Event, Ramp, SetValue
 from .execution import Execution, RunSummary
@@ -80,6 +82,7 @@ __all__ = [
     "Event",
     "Execution",
     "FmuComponent",
+    "FmuFileError",
     "describe_fmu",
     "GaussSeidel",
     "Iteration",
@@ -92,6 +95,7 @@ __all__ = [
     "RunInfo",
     "RunSummary",
     "SetValue",
+    "TerminationRequested",
     "Sink",
     "System",
     "Table",

@@ -45,8 +45,8 @@ class StepDoubling:
         check(adaptive, system, time_base)
         self._adaptive, self._system, self._time_base = adaptive, system, time_base
 
-    def run(self, coupling: Coupling, events: EventSchedule, notify: Callable[[int], None]) -> StepCounts:
-        """Step from the start to the end of the time base; ``notify(tick)`` after each
+    def run(self, coupling: Coupling, events: EventSchedule, notify: Callable[[int, int], None]) -> StepCounts:
+        """Step from the start to the end of the time base; ``notify(tick, steps)`` after each
         accepted step."""
         adaptive, time_base = self._adaptive, self._time_base
         start, base, total = time_base.start, time_base.tick, time_base.count
@@ -85,7 +85,7 @@ class StepDoubling:
                 coupling.step(index, time, 1)
                 tick, index, smallest = tick + 1, index + 1, 1
                 largest = max(largest, 1)
-                notify(tick)
+                notify(tick, index)
                 continue
             for position, component in enumerate(components):
                 states[position] = component.get_state(states[position])
@@ -118,7 +118,7 @@ class StepDoubling:
             proposed = h << 1 if factor >= 2.0 else (h if factor >= 1.0 else max(2, h >> 1))
             wanted = min(largest_h, max(proposed, wanted) if clipped and error <= 1.0
                          else proposed)
-            notify(tick)
+            notify(tick, index)
         return StepCounts(index, accepted, rejected, over, smallest, largest)
 
 
