@@ -29,7 +29,8 @@ class Component(Protocol):
     """True if ``get_state``/``set_state`` work (needed for iterative coupling)."""
     steps_natively: bool
     """True if the component offers ``group_member``: what the native group stepper needs to
-    set its inputs, step it and get its outputs in C (an FMU's FMI function pointers)."""
+    set its inputs, step it and get its outputs in C (an FMU's FMI function pointers), or
+    None for handles it cannot take (then the component is stepped from Python)."""
     max_input_derivative_order: int
     """Highest time derivative of inputs the component uses during a step (0: none)."""
     feedthrough: Mapping[str, tuple[str, ...]] | None
@@ -49,6 +50,15 @@ class Component(Protocol):
 
     def set(self, handle: Any, values: np.ndarray) -> None:
         """Set the handle's variables to ``values``."""
+
+    def resolve_objects(self, names: Sequence[str]) -> Any:
+        """Handle for the STRING / BINARY variables ``names`` (``get_objects``/``set_objects``)."""
+
+    def get_objects(self, handle: Any) -> list:
+        """The current values (``str`` / ``bytes``) of the handle's variables."""
+
+    def set_objects(self, handle: Any, values: Sequence) -> None:
+        """Set the handle's variables to ``values`` (``str`` / ``bytes``)."""
 
     def set_input_derivatives(self, handle: Any, order: int, values: np.ndarray) -> None:
         """Set the ``order``-th time derivative of inputs at the start of the next step."""
@@ -79,7 +89,7 @@ class PythonComponent:
     configuration) and implements ``step``. All values, including
     internal state declared as LOCAL variables, live in the float64 array ``self.values``
     (use ``self.index(name)`` once, in ``__init__``, to address it), so saving the state is
-    copying that array. Outputs that depend directly on inputs are computed in
+    copying that array; its variables are numeric (no STRING or BINARY). Outputs that depend directly on inputs are computed in
     ``update_outputs``, which runs lazily before outputs are read after a ``set`` or a step.
     Input derivatives set for a step are in ``self.input_derivatives[order - 1]`` and are
     cleared after the step. ``FEEDTHROUGH`` declares which outputs ``update_outputs``
@@ -128,6 +138,18 @@ class PythonComponent:
     def set(self, handle: np.ndarray, values: np.ndarray) -> None:
         self.values[handle] = values
         self._outputs_stale = True
+
+    def resolve_objects(self, names: Sequence[str]) -> list:
+        if names:
+            raise ConfigurationError(f"component '{self.name}' is a Python component: it has "
+                                     f"no string or binary variables ({', '.join(names)})")
+        return []
+
+    def get_objects(self, handle: list) -> list:
+        return []
+
+    def set_objects(self, handle: list, values: Sequence) -> None:
+        pass
 
     def set_input_derivatives(self, handle: np.ndarray, order: int, values: np.ndarray) -> None:
         self.input_derivatives[order - 1, handle] = values

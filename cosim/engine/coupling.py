@@ -26,7 +26,7 @@ import numpy as np
 from .algorithm import CouplingStatistics, GaussSeidel, Iteration, Jacobi
 from .errors import (ComponentError, ConfigurationError, ConvergenceError, CosimError,
                      TerminationRequested)
-from .exchange import FIRST, ITERATE, Exchange, Port
+from .exchange import FIRST, ITERATE, Exchange, ObjectExchange, Port
 from .group import Group, library
 from .initialization import Propagation
 from .system import System
@@ -69,6 +69,8 @@ class Coupling:
                     )
         rank = {position: r for r, position in enumerate(order)} if sequential else None
         self.exchange = Exchange(self._components, system.links, algorithm.extrapolation_order, rank, tick)
+        self.objects = ObjectExchange(self._components, system.object_links)
+        self._graph_order = tuple(system.position(name) for name in system.dependency_order())
         self._previous = np.zeros(len(self.exchange.signals))
         self._residual = np.zeros(len(self.exchange.signals))
         self._states: list[object] = [None] * len(self._components)
@@ -93,6 +95,8 @@ class Coupling:
 
     def disconnect(self, component: int, variable: str) -> bool:
         """Stop driving an input from its connection; False if it was not connected."""
+        if self.objects.disconnect(component, variable):
+            return True
         if not self.exchange.disconnect(component, variable):
             return False
         self._ports_changed()
@@ -114,6 +118,8 @@ class Coupling:
         stats.algebraic_loops = loops
         stats.initialization_passes = 1 + sum(loop.iterations for loop in loops)
         stats.initialization_settled = all(loop.converged for loop in loops)
+        for position in self._graph_order:
+            self.objects.transfer(position)
         exchange.settle()
 
     def close(self) -> None:
@@ -222,9 +228,11 @@ class GaussSeidelCoupling(Coupling):
         super().__init__(system, algorithm, tick, tuple(system.position(name) for name in names), True)
 
     def _pass(self, time: float, mode: int) -> None:
-        h, exchange = self._h, self.exchange
-        for port in self._ordered_ports:
+        h, exchange, objects = self._h, self.exchange, self.objects
+        for position, port in zip(self._order, self._ordered_ports):
             self._stepping = component = port.component
+            if not objects.empty:
+                objects.transfer(position)
             exchange.set_inputs(port, mode)
             component.do_step(time, h)
             component.get(port.output_handle, port.output_view)
@@ -248,6 +256,8 @@ class JacobiCoupling(Coupling):
 
     def _pass(self, time: float, mode: int) -> None:
         h, exchange = self._h, self.exchange
+        if not self.objects.empty:
+            self.objects.transfer_all()
         if not self._all_at_once:
             for port in self._ordered_ports:
                 self._stepping = component = port.component
@@ -287,11 +297,15 @@ class JacobiCoupling(Coupling):
             self._group = None
         ports: list[Port] = self._ordered_ports
         if self._library is not None and self._live:
-            grouped = [port for port in ports if port.component.steps_natively]
-            if grouped:
-                members = [port.component.group_member(
+            members, grouped = [], []
+            for port in ports:
+                member = port.component.group_member(
                     port.input_handle if port.input_names else None, port.output_handle,
-                    port.taylor[1:]) for port in grouped]
+                    port.taylor[1:]) if port.component.steps_natively else None
+                if member is not None:
+                    members.append(member)
+                    grouped.append(port)
+            if grouped:
                 self._group = Group(self._library, [port.component for port in grouped],
                                     members, not self._one_thread)
                 ports = [port for port in ports if port not in grouped]

@@ -5,6 +5,10 @@ event's step on, the connection no longer drives it. Times are counted in ticks 
 base (the fixed step, or the base of a variable-step run). An event applies before the first
 step that starts at or after its time (rounded up to a tick if it is off the grid). A ramp
 holds its value during a step, taking the value at the step start.
+
+A ``SetValue`` takes a value of the variable's type (``variables.exchanged_value``): a
+number, True/False for a Boolean, ``str`` for a String, ``bytes`` for a Binary. A ``Ramp``
+moves float variables (Float64, Float32) only.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from .component import Component
 from .errors import ConfigurationError
 from .system import System, VariableRef
 from .timebase import TimeBase
-from .variables import Causality
+from .variables import Causality, exchanged_value
 
 if TYPE_CHECKING:
     from .coupling import Coupling
@@ -31,7 +35,7 @@ class SetValue:
 
     time: float
     variable: str
-    value: float
+    value: float | bool | str | bytes
 
 
 @dataclass(frozen=True)
@@ -58,7 +62,8 @@ class _Target:
     position: int
     variable: str
     handle: object
-    value: np.ndarray
+    value: np.ndarray | None
+    """The one-value float64 buffer of a numeric variable; None for STRING / BINARY."""
 
     @property
     def key(self) -> tuple[int, str]:
@@ -92,7 +97,9 @@ class EventSchedule:
                 raise ConfigurationError(
                     f"event on '{event.variable}' at t={begin} s lies outside the run"
                 )
-            self._pending.append((step, number, event, self._target(system, event.variable)))
+            target = self._target(system, event.variable)
+            self._check_value(system, event)
+            self._pending.append((step, number, event, target))
         self._pending.sort(key=lambda item: (item[0], item[1]))
         self._next = 0
         self._ramps: list[_ActiveRamp] = []
@@ -147,9 +154,29 @@ class EventSchedule:
             self._ramps = [r for r in self._ramps if r not in finished]
 
     @staticmethod
-    def _write(target: _Target, value: float) -> None:
+    def _write(target: _Target, value: float | bool | str | bytes) -> None:
+        if target.value is None:
+            target.component.set_objects(target.handle, [value])
+            return
         target.value[0] = value
         target.component.set(target.handle, target.value)
+
+    @staticmethod
+    def _check_value(system: System, event: Event) -> None:
+        _, variable = system.variable(event.variable)
+        if isinstance(event, Ramp):
+            if not variable.type.continuous:
+                raise ConfigurationError(
+                    f"ramp of '{event.variable}': it is {variable.type.value}; only float "
+                    "variables can be ramped (use set events)")
+            values = (event.end_value,) + (() if event.start_value is None else (event.start_value,))
+        else:
+            values = (event.value,)
+        for value in values:
+            try:
+                exchanged_value(variable, value)
+            except ValueError as error:
+                raise ConfigurationError(f"event on '{event.variable}': {error}") from None
 
     @staticmethod
     def _target(system: System, reference: str) -> _Target:
@@ -164,7 +191,14 @@ class EventSchedule:
                 f"event target '{reference}' is a {variable.variability.value} parameter: it cannot "
                 "change after initialisation (give it as a start value instead)"
             )
+        if variable.element_of is not None:
+            raise ConfigurationError(
+                f"event target '{reference}' is an element of array '{variable.element_of}'; "
+                "array elements can be recorded, not set")
         position = system.position(VariableRef.parse(reference).component)
+        if not variable.type.numeric:
+            return _Target(component, position, variable.name,
+                           component.resolve_objects([variable.name]), None)
         value = np.zeros(1)
         return _Target(component, position, variable.name,
                        component.resolve([variable.name], value), value)

@@ -10,7 +10,12 @@ With extrapolation order m, an input is the polynomial through the last m+1 samp
 source (at t_k, t_{k-1}, ... or, for an advanced source, t_{k+1}, t_k, ...). A component
 that accepts input derivatives gets that polynomial's value and derivatives at t_k;
 otherwise its value at the step midpoint is held during the step. Order 0 holds the latest
-value (classic zero-order hold).
+value (classic zero-order hold). Inputs of discrete types (integers, Booleans,
+enumerations: ``VariableType.continuous`` False) are always held, whatever the order, so
+that they only ever take values their source had.
+
+STRING and BINARY connections are not in the sample buffer: ``ObjectExchange`` sets each
+such input to the latest value of its source before its component steps (held).
 
 Communication steps may vary (``advance`` takes the step as a whole number of ticks of the
 time base): the sample times are kept in ticks, and the extrapolation weights for a pattern
@@ -48,6 +53,8 @@ class Port:
     input_handle: object
     sources: np.ndarray
     advanced: np.ndarray
+    held: np.ndarray
+    """Per input: True if it is held (a discrete type), never extrapolated."""
     input_values: np.ndarray
     output_handle: object
     output_view: np.ndarray
@@ -225,6 +232,8 @@ class Exchange:
         sources = np.array([self._columns[(link.source_component, link.source_variable)] for link in links],
                            dtype=np.intp)
         advanced = np.array([self._is_advanced(link) for link in links], dtype=bool)
+        held = np.array([not component.variables[name].type.continuous for name in input_names],
+                        dtype=bool)
         columns = [self._columns[(position, name)] for name in self.output_names[position]]
         first = columns[0] if columns else 0
         output_view = self.signals[first:first + len(columns)]
@@ -234,6 +243,7 @@ class Exchange:
             input_handle=component.resolve(input_names, input_values),
             sources=sources,
             advanced=advanced,
+            held=held,
             input_values=input_values,
             output_handle=component.resolve(self.output_names[position], output_view),
             output_view=output_view,
@@ -287,7 +297,7 @@ class Exchange:
             advanced = np.ones_like(port.advanced) if mode == ITERATE else port.advanced
             weights = np.zeros((terms, m + 1, len(port.sources)))
             for i, is_advanced in enumerate(advanced):
-                degree = min(m, startup + 1 if is_advanced else startup)
+                degree = 0 if port.held[i] else min(m, startup + 1 if is_advanced else startup)
                 first = 0 if is_advanced else 1
                 offsets = offsets_of_rows[first:first + degree + 1]
                 rule = (start_derivative_weights(offsets, terms, h) if terms > 1
@@ -295,3 +305,55 @@ class Exchange:
                 weights[:, : degree + 1, i] = rule
             plan.append(weights)
         return tuple(plan)
+
+
+class ObjectExchange:
+    """The STRING and BINARY connections of ``links``: before a component steps, each of
+    its such inputs is set to the latest value of its source (``str`` / ``bytes``)."""
+
+    def __init__(self, components: Sequence[Component], links: Sequence[Link]) -> None:
+        self._components = tuple(components)
+        self._links = list(links)
+        self._build()
+
+    @property
+    def empty(self) -> bool:
+        return not self._links
+
+    def disconnect(self, component: int, variable: str) -> bool:
+        """Stop driving an input from its connection; False if it was not connected."""
+        before = len(self._links)
+        self._links = [link for link in self._links
+                       if (link.target_component, link.target_variable) != (component, variable)]
+        if len(self._links) == before:
+            return False
+        self._build()
+        return True
+
+    def transfer(self, position: int) -> None:
+        """Set the inputs of component ``position`` from their sources' current values."""
+        target = self._components[position]
+        for source, source_handle, target_handle in self._transfers[position]:
+            target.set_objects(target_handle, source.get_objects(source_handle))
+
+    def transfer_all(self) -> None:
+        """Every input from the values its source has now (all read before any is set)."""
+        values = [[source.get_objects(handle) for source, handle, _ in transfers]
+                  for transfers in self._transfers]
+        for target, transfers, read in zip(self._components, self._transfers, values):
+            for (_, _, target_handle), value in zip(transfers, read):
+                target.set_objects(target_handle, value)
+
+    def _build(self) -> None:
+        """Per target component: (source, source handle, target handle) per source."""
+        self._transfers: list[list[tuple]] = [[] for _ in self._components]
+        for position, target in enumerate(self._components):
+            by_source: dict[int, list[Link]] = {}
+            for link in self._links:
+                if link.target_component == position:
+                    by_source.setdefault(link.source_component, []).append(link)
+            for source_position, links in by_source.items():
+                source = self._components[source_position]
+                self._transfers[position].append((
+                    source, source.resolve_objects([link.source_variable for link in links]),
+                    target.resolve_objects([link.target_variable for link in links])))

@@ -29,7 +29,9 @@ import zipfile
 import weakref
 from collections import deque
 from collections.abc import Mapping, Sequence
-from ctypes import CDLL, POINTER, addressof, byref, c_double, c_int, c_void_p, cast
+from ctypes import (CDLL, POINTER, addressof, byref, c_bool, c_double, c_float, c_int, c_int8,
+                    c_int16, c_int32, c_int64, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p,
+                    cast)
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,21 +83,91 @@ _CALLS = ("get_real", "set_real", "do_step", "get_state", "set_state", "free_sta
 """The ``_Fmi`` functions called through ctypes pointers cached in ``setup``."""
 
 
-def _value_type(type_name: str) -> VariableType | None:
-    if type_name in ("Real", "Float64", "Float32"):
-        return VariableType.REAL
-    if type_name in ("Integer", "Enumeration") or type_name.startswith(("Int", "UInt")):
-        return VariableType.INTEGER
-    if type_name == "Boolean":
-        return VariableType.BOOLEAN
-    if type_name == "String":
-        return VariableType.STRING
-    return None
+T = VariableType
+_NUMERIC = {
+    "2": {"Real": ("Real", c_double, T.REAL), "Integer": ("Integer", c_int, T.INTEGER),
+          "Enumeration": ("Integer", c_int, T.ENUMERATION), "Boolean": ("Boolean", c_int, T.BOOLEAN)},
+    "3": {"Float64": ("Float64", c_double, T.REAL), "Float32": ("Float32", c_float, T.FLOAT32),
+          "Int8": ("Int8", c_int8, T.INT8), "UInt8": ("UInt8", c_uint8, T.UINT8),
+          "Int16": ("Int16", c_int16, T.INT16), "UInt16": ("UInt16", c_uint16, T.UINT16),
+          "Int32": ("Int32", c_int32, T.INTEGER), "UInt32": ("UInt32", c_uint32, T.UINT32),
+          "Int64": ("Int64", c_int64, T.INT64), "UInt64": ("UInt64", c_uint64, T.UINT64),
+          "Enumeration": ("Int64", c_int64, T.ENUMERATION), "Boolean": ("Boolean", c_bool, T.BOOLEAN)},
+}
+"""Per FMI version, numeric FMI type -> (fmiNGet/Set suffix, C element type, VariableType)."""
+_OBJECTS = {"String": T.STRING, "Binary": T.BINARY}
+del T
+
+
+def _value_type(major: str, type_name: str) -> VariableType | None:
+    """The engine's type of an FMI type (None: not exchanged, e.g. FMI 3's Clock)."""
+    numeric = _NUMERIC[major].get(type_name)
+    return numeric[2] if numeric is not None else _OBJECTS.get(type_name)
+
+
+def _shape(scalar) -> tuple[int, ...]:
+    """The dimensions of an FMI 3 array variable (fixed, or given by a structural parameter's
+    start value); () for a scalar."""
+    return tuple(int(d.start if d.start is not None else d.variable.start)
+                 for d in scalar.dimensions)
+
+
+@dataclass(eq=False)
+class _Part:
+    """The variables of one FMI type in a handle: one fmiNGet/Set call on a typed array.
+
+    ``values`` views that C array (every element of the references); the handle's variables
+    are ``values[elements]``, at ``positions`` of the float64 buffer.
+    """
+
+    getter: str
+    setter: str
+    """The FMI functions' names (looked up on the loaded library at each call)."""
+    arguments: tuple
+    values: np.ndarray
+    elements: np.ndarray
+    positions: np.ndarray
+    names: tuple[str, ...]
+    type: VariableType
+    settable: bool
+    """False if an element of an array is among the variables (they are read only)."""
+
+    def check_exact(self, component: str, wanted: np.ndarray) -> None:
+        """After writing ``wanted`` into ``values``: refuse a value the C type changed (a
+        Float32 is rounded to nearest instead, as a float written in the model description)."""
+        if self.type is VariableType.FLOAT32:
+            return
+        converted = self.values[self.elements]
+        if not np.array_equal(converted, wanted):
+            bad = int(np.flatnonzero(converted != wanted)[0])
+            raise ConfigurationError(
+                f"component '{component}': {wanted[bad]!r} is no {self.type.value} value "
+                f"(variable '{self.names[bad]}'); it cannot be set exactly")
+
+    def check_wide(self, component: str) -> None:
+        """An Int64 / UInt64 value that a float64 does not hold exactly is refused."""
+        values = self.values[self.elements]
+        if not np.array_equal(values.astype(np.float64).astype(values.dtype), values) or (
+                np.abs(values.astype(np.float64)) > 2.0 ** 53).any():
+            bad = int(np.flatnonzero(np.abs(values.astype(np.float64)) >= 2.0 ** 53)[0])
+            raise ComponentError(
+                component, self.getter,
+                f"{self.type.value} value {int(values[bad])} of '{self.names[bad]}' is beyond "
+                f"2**53: the float64 exchange cannot carry it exactly")
+
+
+@dataclass(eq=False)
+class FmuObjectHandle:
+    """Resolved String / Binary variables: per FMI type, references and positions."""
+
+    count: int
+    parts: tuple[tuple[str, list[int], list[int]], ...]
+    """(FMI type, value references, positions in the value list)."""
 
 
 @dataclass(eq=False)
 class FmuHandle:
-    """Resolved real variables: value references, the value buffer and its C pointer.
+    """Resolved numeric variables: value references, the value buffer and its C pointer.
 
     ``arguments`` follow the instance in the FMI get/set call (references, count, pointer
     and, in FMI 3, the count again).
@@ -107,6 +179,9 @@ class FmuHandle:
     pointer: object
     derivative_orders: object
     arguments: tuple
+    parts: tuple[_Part, ...] = ()
+    """Non-empty if any variable is not a scalar Real / Float64: one ``_Part`` per FMI type
+    (``references`` ... ``arguments`` then refer to the Real part only, for derivatives)."""
 
 
 def _model_description(path: Path):
@@ -272,11 +347,13 @@ class FmuComponent:
         library = _library_member(self.model)
         if not _has_member(self.path, library):
             raise FmuFileError(f"{path}: no binary for this platform ({library})")
-        self._scalars = {
-            v.name: v for v in self.model.modelVariables
-            if v.causality in _CAUSALITIES and _value_type(v.type) is not None and not v.dimensions
-        }
-        self.variables = {name_: self._describe(v) for name_, v in self._scalars.items()}
+        self._scalars: dict[str, tuple[object, int]] = {}
+        """Name -> (FMPy's variable, element index): -1 for a scalar, else the position of
+        ``name[i]`` in its array."""
+        self.variables: dict[str, Variable] = {}
+        for scalar in self.model.modelVariables:
+            if scalar.causality in _CAUSALITIES and _value_type(self._major, scalar.type) is not None:
+                self._expose(scalar)
         self.feedthrough = self._initial_dependencies()
         cs = self.model.coSimulation
         self.can_save_state = bool(cs.canGetAndSetFMUstate)
@@ -284,7 +361,11 @@ class FmuComponent:
         self.log: deque[str] = deque(maxlen=log_capacity)
         """The latest log messages of the FMU, as ``[status] category: message``."""
         self._start_values = dict(start_values or {})
-        self._start_handle = self.resolve(list(self._start_values))
+        self._start_numbers = {n: v for n, v in self._start_values.items()
+                               if n not in self.variables or self.variables[n].type.numeric}
+        self._start_handle = self.resolve(list(self._start_numbers))
+        self._start_objects = self.resolve_objects(
+            [n for n in self._start_values if n not in self._start_numbers])
         self._debug_logging = debug_logging
         self._fmu = None
         self._shared: tuple | None = None
@@ -306,42 +387,131 @@ class FmuComponent:
     # -- variables ------------------------------------------------------------------------
 
     def resolve(self, names: Sequence[str], buffer: np.ndarray | None = None) -> FmuHandle:
-        """A handle for ``names``; ``buffer`` (contiguous float64, one per name), if given, is
-        where ``get`` makes the FMU write and ``set`` makes it read, so that ``get(handle,
-        buffer)`` and ``set(handle, buffer)`` copy nothing."""
-        references = []
-        for variable_name in names:
-            scalar = self._scalars.get(variable_name)
-            if scalar is None:
-                raise ConfigurationError(
-                    f"component '{self.name}' has no variable '{variable_name}'"
-                )
-            if scalar.type != self._fmi.real_type:
-                raise ConfigurationError(
-                    f"component '{self.name}': variable '{variable_name}' is {scalar.type}; "
-                    f"only {self._fmi.real_type} variables can be exchanged"
-                )
-            references.append(scalar.valueReference)
-        count = len(references)
+        """A handle for the numeric variables ``names``; ``buffer`` (contiguous float64, one
+        per name), if given, is where ``get`` makes the FMU write and ``set`` makes it read,
+        so that for Real / Float64 scalars ``get(handle, buffer)`` and ``set(handle, buffer)``
+        copy nothing. Other types go through a C array of their type (``_Part``)."""
+        count = len(names)
         if buffer is None:
             buffer = np.zeros(count)
         elif (buffer.dtype != np.float64 or buffer.shape != (count,)
               or not buffer.flags.c_contiguous):
             raise ValueError(f"a buffer for {count} variables must be a contiguous float64 "
                              f"array of {count}, not {buffer.dtype} {buffer.shape}")
-        pointer = buffer.ctypes.data_as(POINTER(c_double))
-        references = (fmi2.fmi2ValueReference * count)(*references)
-        arguments = (references, count, pointer)
+        by_type: dict[str, list[tuple[int, str]]] = {}
+        for position, variable_name in enumerate(names):
+            scalar, element = self._lookup(variable_name)
+            if not self.variables[variable_name].type.numeric:
+                raise ConfigurationError(
+                    f"component '{self.name}': variable '{variable_name}' is {scalar.type}, "
+                    "exchanged as an object (resolve_objects), not as a number")
+            kind = scalar.type if element < 0 else f"{scalar.type}[]"
+            by_type.setdefault(kind, []).append((position, variable_name))
+        real = [name for _, name in by_type.get(self._fmi.real_type, ())]
+        references = (fmi2.fmi2ValueReference * len(real))(
+            *(self._scalars[name][0].valueReference for name in real))
+        if len(real) == count:
+            pointer = buffer.ctypes.data_as(POINTER(c_double))
+            parts = ()
+        else:
+            parts = tuple(self._part(kind, entries) for kind, entries in by_type.items())
+            real_part = next((part for part in parts if part.type is VariableType.REAL
+                              and part.settable), None)
+            pointer = real_part.arguments[2] if real_part is not None else None
+        arguments = (references, len(real), pointer)
         return FmuHandle(
             references=references,
             count=count,
             buffer=buffer,
             pointer=pointer,
-            derivative_orders=(fmi2.fmi2Integer * count)(*([1] * count)),
-            arguments=arguments + (count,) if self._fmi.counts_values else arguments,
+            derivative_orders=(fmi2.fmi2Integer * len(real))(*([1] * len(real))),
+            arguments=arguments + (len(real),) if self._fmi.counts_values else arguments,
+            parts=parts,
         )
 
+    def _part(self, kind: str, entries: list[tuple[int, str]]) -> _Part:
+        """The ``_Part`` of the variables ``entries`` ((position, name)) of FMI type ``kind``
+        (``Int8[]``: elements of Int8 arrays)."""
+        type_name = kind.rstrip("[]")
+        suffix, c_type, value_type = _NUMERIC[self._major][type_name]
+        arrays: dict[int, tuple[int, int]] = {}  # value reference -> (offset, size)
+        elements = []
+        for _, variable_name in entries:
+            scalar, element = self._scalars[variable_name]
+            if scalar.valueReference not in arrays:
+                size = int(np.prod(_shape(scalar), dtype=int)) if element >= 0 else 1
+                offset = sum(size_ for _, size_ in arrays.values())
+                arrays[scalar.valueReference] = (offset, size)
+            elements.append(arrays[scalar.valueReference][0] + max(element, 0))
+        total = sum(size for _, size in arrays.values())
+        values = (c_type * total)()
+        references = (fmi2.fmi2ValueReference * len(arrays))(*arrays)
+        arguments = (references, len(arrays), values) + ((total,) if self._fmi.counts_values else ())
+        return _Part(
+            getter=f"fmi{self._major}Get{suffix}", setter=f"fmi{self._major}Set{suffix}",
+            arguments=arguments, values=np.ctypeslib.as_array(values),
+            elements=np.array(elements, dtype=np.intp),
+            positions=np.array([position for position, _ in entries], dtype=np.intp),
+            names=tuple(name for _, name in entries), type=value_type,
+            settable=not kind.endswith("[]"),
+        )
+
+    def resolve_objects(self, names: Sequence[str]) -> FmuObjectHandle:
+        """A handle for String / Binary variables, for ``get_objects`` / ``set_objects``."""
+        by_type: dict[str, tuple[list[int], list[int]]] = {}
+        for position, variable_name in enumerate(names):
+            scalar, element = self._lookup(variable_name)
+            if self.variables[variable_name].type.numeric or element >= 0:
+                raise ConfigurationError(
+                    f"component '{self.name}': variable '{variable_name}' is "
+                    f"{scalar.type}{'[]' if element >= 0 else ''}, not a scalar String or Binary")
+            references, positions = by_type.setdefault(scalar.type, ([], []))
+            references.append(scalar.valueReference)
+            positions.append(position)
+        return FmuObjectHandle(len(names), tuple((t, r, p) for t, (r, p) in by_type.items()))
+
+    def get_objects(self, handle: FmuObjectHandle) -> list:
+        """The values (``str`` for String, ``bytes`` for Binary) of the handle's variables."""
+        out: list = [None] * handle.count
+        try:
+            for type_name, references, positions in handle.parts:
+                for position, value in zip(positions, getattr(self._fmu, f"get{type_name}")(references)):
+                    out[position] = value.decode("utf-8") if type_name == "String" and isinstance(
+                        value, bytes) else value
+        except FMICallException as error:
+            raise self._error(error) from None
+        return out
+
+    def set_objects(self, handle: FmuObjectHandle, values: Sequence) -> None:
+        """Set the handle's String (``str``) / Binary (``bytes``) variables to ``values``."""
+        try:
+            for type_name, references, positions in handle.parts:
+                wanted = str if type_name == "String" else bytes
+                chosen = [values[position] for position in positions]
+                for position, value in zip(positions, chosen):
+                    if not isinstance(value, wanted):
+                        raise ConfigurationError(
+                            f"component '{self.name}': {type_name} variable "
+                            f"'{self._name_of(references, positions, position)}' needs a "
+                            f"{wanted.__name__} value, not {value!r}")
+                getattr(self._fmu, f"set{type_name}")(references, chosen)
+        except FMICallException as error:
+            raise self._error(error) from None
+
+    def _name_of(self, references: list[int], positions: list[int], position: int) -> str:
+        reference = references[positions.index(position)]
+        return next(n for n, (v, e) in self._scalars.items() if v.valueReference == reference and e < 0)
+
+    def _lookup(self, variable_name: str) -> tuple[object, int]:
+        entry = self._scalars.get(variable_name)
+        if entry is None:
+            raise ConfigurationError(f"component '{self.name}' has no variable '{variable_name}'")
+        return entry
+
     def get(self, handle: FmuHandle, out: np.ndarray) -> None:
+        if handle.parts:
+            self._get_parts(handle, out)
+            return
         if not handle.count:
             return
         status = self._get_real(self._instance, *handle.arguments)
@@ -351,6 +521,9 @@ class FmuComponent:
             out[:] = handle.buffer
 
     def set(self, handle: FmuHandle, values: np.ndarray) -> None:
+        if handle.parts:
+            self._set_parts(handle, values)
+            return
         if not handle.count:
             return
         if values is not handle.buffer:
@@ -359,14 +532,44 @@ class FmuComponent:
         if status > _WARNING:
             raise self._failure(self._fmi.set_real, status)
 
+    def _get_parts(self, handle: FmuHandle, out: np.ndarray) -> None:
+        for part in handle.parts:
+            status = self._function(part.getter)(self._instance, *part.arguments)
+            if status > _WARNING:
+                raise self._failure(part.getter, status)
+            if part.type in (VariableType.INT64, VariableType.UINT64):
+                part.check_wide(self.name)
+            out[part.positions] = part.values[part.elements]
+
+    def _set_parts(self, handle: FmuHandle, values: np.ndarray) -> None:
+        for part in handle.parts:
+            if not part.settable:
+                raise ConfigurationError(f"component '{self.name}': array elements "
+                                         f"({', '.join(part.names)}) can be read, not set")
+            wanted = values[part.positions]
+            with np.errstate(invalid="ignore", over="ignore"):
+                part.values[part.elements] = wanted
+            part.check_exact(self.name, wanted)
+        for part in handle.parts:
+            status = self._function(part.setter)(self._instance, *part.arguments)
+            if status > _WARNING:
+                raise self._failure(part.setter, status)
+
     def set_input_derivatives(self, handle: FmuHandle, order: int, values: np.ndarray) -> None:
-        handle.buffer[:] = values
-        for i in range(handle.count):
+        """Derivatives of the Real inputs of the handle (the others are not extrapolated)."""
+        if handle.parts:
+            real = next((part for part in handle.parts if part.type is VariableType.REAL), None)
+            if real is None:
+                return
+            real.values[real.elements] = values[real.positions]
+        else:
+            handle.buffer[:] = values
+        for i in range(len(handle.derivative_orders)):
             handle.derivative_orders[i] = order
         try:
             self._fmu.fmi2SetRealInputDerivatives(self._instance, handle.references,
-                                                  handle.count, handle.derivative_orders,
-                                                  handle.pointer)
+                                                  len(handle.derivative_orders),
+                                                  handle.derivative_orders, handle.pointer)
         except FMICallException as error:
             raise self._error(error) from None
 
@@ -388,7 +591,7 @@ class FmuComponent:
                 self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self._debug_logging)
                 self._bind()
                 self._fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
-                self.set(self._start_handle, np.array(list(self._start_values.values())))
+                self._apply_start_values()
                 self._fmu.enterInitializationMode()
             else:
                 self._fmu.instantiate(loggingOn=self._debug_logging, logMessage=self._log_fmi3)
@@ -397,7 +600,7 @@ class FmuComponent:
                 self._last_time = fmi3.fmi3Float64()
                 self._step_outputs = (*map(byref, step_flags), byref(self._last_time))
                 self._termination = step_flags[1]
-                self.set(self._start_handle, np.array(list(self._start_values.values())))
+                self._apply_start_values()
                 self._fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
         except BaseException as error:
             self._abandon_setup()
@@ -468,9 +671,11 @@ class FmuComponent:
             raise self._failure(self._fmi.set_state, status)
 
     def group_member(self, inputs: FmuHandle | None, outputs: FmuHandle,
-                     derivatives: np.ndarray | None = None) -> group.Member:
+                     derivatives: np.ndarray | None = None) -> group.Member | None:
         """What the group stepper needs to set ``inputs``, step and get ``outputs`` (handles
         resolved on the buffers it will use) of this instance; valid until ``terminate``.
+        None if a handle has other variables than Real / Float64 scalars: the native
+        stepper exchanges reals only, and this instance is then stepped from Python.
 
         ``derivatives`` (orders x inputs, float64, contiguous rows; FMI 2, at most
         ``max_input_derivative_order`` rows) is where the input derivatives of orders 1, 2,
@@ -478,6 +683,8 @@ class FmuComponent:
         if self._instance is None:
             self._not_instantiated("group_member")()
         inputs = inputs or self.resolve([])
+        if inputs.parts or outputs.parts:
+            return None
         n_orders, set_derivatives, orders = 0, None, None
         if derivatives is not None and len(derivatives):
             n_orders = len(derivatives)
@@ -549,17 +756,31 @@ class FmuComponent:
                     v.name for v in unknown.dependencies if v.name in inputs)
         return out
 
-    def _describe(self, scalar) -> Variable:
-        value_type = _value_type(scalar.type)
+    def _expose(self, scalar) -> None:
+        """Add a variable (or, for an FMI 3 array, each of its elements ``name[i]``)."""
+        value_type = _value_type(self._major, scalar.type)
         unit = scalar.unit or (scalar.declaredType.unit if scalar.declaredType else None) or ""
-        start = None
-        if scalar.start is not None and value_type in (VariableType.REAL, VariableType.INTEGER):
-            try:
-                start = float(scalar.start)
-            except ValueError:
-                start = None
         variability = Variability(scalar.variability) if scalar.variability else None
-        return Variable(scalar.name, _CAUSALITIES[scalar.causality], value_type, unit, start, variability)
+        causality = _CAUSALITIES[scalar.causality]
+        if not scalar.dimensions:
+            self._scalars[scalar.name] = (scalar, -1)
+            self.variables[scalar.name] = Variable(
+                scalar.name, causality, value_type, unit, _start_value(value_type, scalar.start),
+                variability)
+            return
+        shape = _shape(scalar)
+        starts = (scalar.start or "").split()
+        for element, index in enumerate(np.ndindex(*shape)):
+            name = f"{scalar.name}[{','.join(str(i + 1) for i in index)}]"
+            self._scalars[name] = (scalar, element)
+            start = _start_value(value_type, starts[element]) if element < len(starts) else None
+            self.variables[name] = Variable(name, causality, value_type, unit, start, variability,
+                                            element_of=scalar.name)
+
+    def _apply_start_values(self) -> None:
+        self.set(self._start_handle, np.array(list(self._start_numbers.values()), dtype=float))
+        self.set_objects(self._start_objects,
+                         [v for n, v in self._start_values.items() if n not in self._start_numbers])
 
     def _bind(self) -> None:
         """Cache the instance and the C functions called directly (after instantiation)."""
@@ -580,6 +801,12 @@ class FmuComponent:
         self._forward_only.value = 1
         self._step_outputs = ()
         self._termination = None
+
+    def _function(self, name: str):
+        """The FMI function ``name`` of the instantiated FMU (FMPy declared its types)."""
+        if self._instance is None:
+            return self._not_instantiated(name)
+        return getattr(self._fmu.dll, name)
 
     def _not_instantiated(self, function: str):
         def fail(*arguments):
@@ -631,9 +858,27 @@ def _log_fmi2(environment, instance_name, status, category, message) -> None:
         component._record_log(status, category, message)
 
 
+def _start_value(value_type: VariableType, text: str | None) -> float | str | bytes | None:
+    """A start value from the model description: a float for numeric types (Booleans 0/1),
+    ``str`` for String, ``bytes`` for Binary (hexadecimal in the XML)."""
+    if text is None:
+        return None
+    if value_type is VariableType.STRING:
+        return text
+    if value_type is VariableType.BINARY:
+        return bytes.fromhex(text.removeprefix("0x"))
+    if value_type is VariableType.BOOLEAN:
+        return 1.0 if text.strip() in ("true", "1") else 0.0
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
 def describe_fmu(path: str | Path) -> str:
     """A readable summary of an FMU: model, FMI version, capabilities and every variable with
-    causality, unit, start value and description (`cosim info`)."""
+    its FMI type (``[n,m]`` for an array), causality, unit, start value and description
+    (`cosim info`)."""
     path = Path(path)
     model = _model_description(path)
     cosimulation = model.coSimulation
@@ -643,10 +888,11 @@ def describe_fmu(path: str | Path) -> str:
         f"  generated by {model.generationTool}",
         f"  state get/set: {'yes' if cosimulation and cosimulation.canGetAndSetFMUstate else 'no'}",
         "",
-        f"  {'variable':<22} {'causality':<11} {'unit':<10} {'start':>12}  description",
+        f"  {'variable':<22} {'type':<12} {'causality':<11} {'unit':<10} {'start':>12}  description",
     ]
     for variable in model.modelVariables:
         start = "" if variable.start is None else str(variable.start)
-        lines.append(f"  {variable.name:<22} {variable.causality:<11} {variable.unit or '':<10} "
-                     f"{start:>12}  {variable.description or ''}")
+        shape = f"[{','.join(map(str, _shape(variable)))}]" if variable.dimensions else ""
+        lines.append(f"  {variable.name:<22} {variable.type + shape:<12} {variable.causality:<11} "
+                     f"{variable.unit or '':<10} {start:>12}  {variable.description or ''}")
     return "\n".join(lines)

@@ -1,7 +1,8 @@
 """Observers: notified by the execution after each step; they never sit in stepping code.
 
 ``Recorder`` samples chosen variables every n completed steps and hands rows to sinks (``CsvWriter``,
-``Table``); ``ProgressBar`` shows progress with tqdm.
+``Table``); ``ProgressBar`` shows progress with tqdm. A row is a float64 array, or an object
+array (floats, ``str``, ``bytes``) when a STRING or BINARY variable is recorded.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from tqdm import tqdm
 
 from .errors import ConfigurationError
 from .system import System, VariableRef
+from .variables import VariableType
 
 
 @dataclass(frozen=True)
@@ -51,9 +53,10 @@ class Observer(Protocol):
 
 
 class Sink(Protocol):
-    """Destination of recorded rows ``[time, value, ...]``."""
+    """Destination of recorded rows ``[time, value, ...]``; ``types``: the type of each
+    column after time."""
 
-    def begin(self, columns: tuple[str, ...]) -> None: ...
+    def begin(self, columns: tuple[str, ...], types: tuple[VariableType, ...] = ()) -> None: ...
 
     def write(self, row: np.ndarray) -> None: ...
 
@@ -70,6 +73,9 @@ class _Probe:
     handle: object
     values: np.ndarray
     columns: np.ndarray
+    objects: object = None
+    """The handle of the component's recorded STRING / BINARY variables (None: none)."""
+    object_columns: np.ndarray | None = None
 
 
 class Recorder:
@@ -85,6 +91,7 @@ class Recorder:
         self.variables = tuple(variables)
         self.columns = ("time", *self.variables)
         self.units: dict[str, str] = {}
+        self.types: dict[str, VariableType] = {}
         self._sinks = tuple(sinks)
         self._every = every
         self._probes: list[_Probe] = []
@@ -94,26 +101,34 @@ class Recorder:
 
     def simulation_started(self, run: RunInfo) -> None:
         self.units = {"time": "s"}
-        grouped: dict[str, list[tuple[int, str]]] = {}
+        self.types = {"time": VariableType.REAL}
+        grouped: dict[str, list[tuple[int, str, bool]]] = {}
         for column, reference in enumerate(self.variables, start=1):
             _, variable = run.system.variable(reference)
             self.units[reference] = variable.unit
+            self.types[reference] = variable.type
             component = VariableRef.parse(reference).component
-            grouped.setdefault(component, []).append((column, variable.name))
+            grouped.setdefault(component, []).append((column, variable.name, variable.type.numeric))
         self._probes = []
         for name, entries in grouped.items():
             component = run.system.components[run.system.position(name)]
-            values = np.zeros(len(entries))
+            numbers = [(c, v) for c, v, numeric in entries if numeric]
+            objects = [(c, v) for c, v, numeric in entries if not numeric]
+            values = np.zeros(len(numbers))
             self._probes.append(_Probe(
                 component=component,
-                handle=component.resolve([variable for _, variable in entries], values),
+                handle=component.resolve([variable for _, variable in numbers], values),
                 values=values,
-                columns=np.array([column for column, _ in entries], dtype=np.intp),
+                columns=np.array([column for column, _ in numbers], dtype=np.intp),
+                objects=component.resolve_objects([v for _, v in objects]) if objects else None,
+                object_columns=np.array([column for column, _ in objects], dtype=np.intp),
             ))
+        has_objects = any(probe.objects is not None for probe in self._probes)
+        self._row = np.zeros(len(self.columns), dtype=object if has_objects else np.float64)
         self._last_step = run.step_count
         self._count = 0
         for sink in self._sinks:
-            sink.begin(self.columns)
+            sink.begin(self.columns, tuple(self.types[v] for v in self.variables))
 
     def step_completed(self, step: int, time: float) -> None:
         count = self._count
@@ -125,6 +140,10 @@ class Recorder:
         for probe in self._probes:
             probe.component.get(probe.handle, probe.values)
             row[probe.columns] = probe.values
+            if probe.objects is not None:
+                for column, value in zip(probe.object_columns,
+                                         probe.component.get_objects(probe.objects)):
+                    row[column] = value
         for sink in self._sinks:
             sink.write(row)
 
@@ -140,8 +159,9 @@ class Recorder:
 class CsvWriter:
     """Writes rows to a CSV file as they come (header ``time,component.variable,...``).
 
-    Values are written with ``repr`` (shortest exact round trip), so equal runs give
-    byte-identical files. The file is flushed every ``flush_every`` rows; a run that ends
+    Float values are written with ``repr`` (shortest exact round trip), so equal runs give
+    byte-identical files; integers and enumerations as whole numbers, Booleans as 0/1,
+    strings in double quotes (a quote doubled, RFC 4180), binaries as hexadecimal digits. The file is flushed every ``flush_every`` rows; a run that ends
     early appends ``# run ended early at t=... s: <reason>``, which
     ``pandas.read_csv(path, comment="#")`` skips.
     """
@@ -151,14 +171,23 @@ class CsvWriter:
         self._flush_every = flush_every
         self._file: TextIO | None = None
         self._unflushed = 0
+        self._formats: tuple | None = None
+        """Per column, its formatter; None if every column is a float (``repr``)."""
 
-    def begin(self, columns: tuple[str, ...]) -> None:
+    def begin(self, columns: tuple[str, ...], types: tuple[VariableType, ...] = ()) -> None:
         self._file = self.path.open("w", encoding="utf-8", newline="\n")
         self._file.write(",".join(columns) + "\n")
         self._file.flush()
+        self._formats = None
+        if not all(t.continuous for t in types):
+            self._formats = (repr, *map(_formatter, types))
 
     def write(self, row: np.ndarray) -> None:
-        self._file.write(",".join(map(repr, row.tolist())) + "\n")
+        if self._formats is None:
+            text = ",".join(map(repr, row.tolist()))
+        else:
+            text = ",".join(f(v) for f, v in zip(self._formats, row.tolist()))
+        self._file.write(text + "\n")
         self._unflushed += 1
         if self._unflushed >= self._flush_every:
             self._file.flush()
@@ -173,6 +202,17 @@ class CsvWriter:
         self._file.close()
 
 
+def _formatter(kind: VariableType):
+    """How ``CsvWriter`` writes a value of type ``kind``."""
+    if kind.continuous:
+        return lambda value: repr(float(value))
+    if kind is VariableType.STRING:
+        return lambda value: '"' + value.replace('"', '""') + '"'
+    if kind is VariableType.BINARY:
+        return bytes.hex
+    return lambda value: str(int(value))
+
+
 class Table:
     """Keeps recorded rows in memory: ``times`` (s) and ``values`` (rows x variables)."""
 
@@ -181,7 +221,7 @@ class Table:
         self._rows: list[np.ndarray] = []
         self.ended_early: str | None = None
 
-    def begin(self, columns: tuple[str, ...]) -> None:
+    def begin(self, columns: tuple[str, ...], types: tuple[VariableType, ...] = ()) -> None:
         self.columns = columns
         self._rows = []
 

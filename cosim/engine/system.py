@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from .component import Component
 from .errors import ConfigurationError, ConnectionCheckError
-from .variables import Causality, Variable, VariableType
+from .variables import Causality, Variable
 
 
 @dataclass(frozen=True)
@@ -57,9 +57,14 @@ class System:
             if component.name in self._positions:
                 raise ConfigurationError(f"two components are named '{component.name}'")
             self._positions[component.name] = position
-        self.links: tuple[Link, ...] = tuple(self._check(c) for c in connections)
+        checked = [self._check(c) for c in connections]
+        numeric = [self._numeric(link) for link in checked]
+        self.links: tuple[Link, ...] = tuple(l for l, n in zip(checked, numeric) if n)
+        """The connections of numeric variables (exchanged as float64 values)."""
+        self.object_links: tuple[Link, ...] = tuple(l for l, n in zip(checked, numeric) if not n)
+        """The connections of STRING and BINARY variables (exchanged as Python objects)."""
         driven: dict[tuple[int, str], Connection] = {}
-        for link, connection in zip(self.links, connections):
+        for link, connection in zip(checked, connections):
             key = (link.target_component, link.target_variable)
             if key in driven:
                 raise ConnectionCheckError(
@@ -90,7 +95,8 @@ class System:
 
     def unconnected_inputs(self) -> list[str]:
         """Inputs no connection drives, as ``"component.variable"``, in declaration order."""
-        driven = {(link.target_component, link.target_variable) for link in self.links}
+        driven = {(link.target_component, link.target_variable)
+                  for link in self.links + self.object_links}
         return [
             f"{component.name}.{variable.name}"
             for position, component in enumerate(self.components)
@@ -106,7 +112,7 @@ class System:
         """
         count = len(self.components)
         successors: list[set[int]] = [set() for _ in range(count)]
-        for link in self.links:
+        for link in self.links + self.object_links:
             if link.source_component != link.target_component:
                 successors[link.source_component].add(link.target_component)
         pending = [0] * count
@@ -138,9 +144,10 @@ class System:
                 f"{label}: type {source_var.type.value} of '{connection.source}' differs "
                 f"from type {target_var.type.value} of '{connection.target}'"
             )
-        if source_var.type is not VariableType.REAL:
+        if target_var.element_of is not None:
             raise ConnectionCheckError(
-                f"{label}: only real variables can be connected, not {source_var.type.value}"
+                f"{label}: '{connection.target}' is an element of array '{target_var.element_of}'; "
+                "array elements can be recorded or connected from, not set"
             )
         if source_var.unit and target_var.unit and source_var.unit != target_var.unit:
             raise ConnectionCheckError(
@@ -148,6 +155,9 @@ class System:
                 f"from unit '{target_var.unit}' of '{connection.target}'"
             )
         return Link(source, source_var.name, target, target_var.name)
+
+    def _numeric(self, link: Link) -> bool:
+        return self.components[link.source_component].variables[link.source_variable].type.numeric
 
     def _endpoint(self, label: str, text: str, causality: Causality) -> tuple[int, Variable]:
         try:
