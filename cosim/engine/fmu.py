@@ -145,15 +145,17 @@ class _Part:
                 f"(variable '{self.names[bad]}'); it cannot be set exactly")
 
     def check_wide(self, component: str) -> None:
-        """An Int64 / UInt64 value that a float64 does not hold exactly is refused."""
+        """An Int64 / UInt64 value that a float64 does not hold exactly (one beyond 2**53 in
+        magnitude that is no multiple of a power of two large enough) is refused."""
         values = self.values[self.elements]
-        if not np.array_equal(values.astype(np.float64).astype(values.dtype), values) or (
-                np.abs(values.astype(np.float64)) > 2.0 ** 53).any():
-            bad = int(np.flatnonzero(np.abs(values.astype(np.float64)) >= 2.0 ** 53)[0])
+        with np.errstate(invalid="ignore"):
+            inexact = values.astype(np.float64).astype(values.dtype) != values
+        if inexact.any():
+            bad = int(np.flatnonzero(inexact)[0])
             raise ComponentError(
                 component, self.getter,
-                f"{self.type.value} value {int(values[bad])} of '{self.names[bad]}' is beyond "
-                f"2**53: the float64 exchange cannot carry it exactly")
+                f"{self.type.value} value {int(values[bad])} of '{self.names[bad]}' has no exact "
+                f"float64 (it is beyond 2**53): the exchange cannot carry it")
 
 
 @dataclass(eq=False)

@@ -21,8 +21,9 @@ class VariableType(enum.Enum):
 
     Numeric types (every float and integer width, Boolean, enumeration) are exchanged as
     float64 values, exactly: a conversion that would change a value is refused (an Int64 or
-    UInt64 beyond 2**53 in magnitude, a non-integer or out-of-range value for an integer, not
-    0/1 for a Boolean). STRING and BINARY values are Python ``str`` and ``bytes`` objects
+    UInt64 with no exact float64, i.e. some beyond 2**53 in magnitude; a non-integer or
+    out-of-range value for an integer; not 0/1 for a Boolean). A Float32 is set to the
+    nearest float32. STRING and BINARY values are Python ``str`` and ``bytes`` objects
     (``Component.resolve_objects``).
     """
 
@@ -107,8 +108,8 @@ refuses a wider value when it is set)."""
 def exchanged_value(variable: Variable, value: object) -> float | str | bytes:
     """``value`` as the engine exchanges it for ``variable``: a float for numeric types (a
     Boolean as 0.0 / 1.0), ``str`` / ``bytes`` for STRING / BINARY. ValueError (saying
-    why) if it is not a value of that type, or an integer beyond 2**53 in magnitude, which
-    the float64 exchange cannot carry exactly."""
+    why) if it is not a value of that type, or an integer without an exact float64 (some
+    beyond 2**53 in magnitude), which the float64 exchange cannot carry."""
     kind = variable.type
     if kind is VariableType.STRING or kind is VariableType.BINARY:
         wanted = str if kind is VariableType.STRING else bytes
@@ -130,7 +131,7 @@ def exchanged_value(variable: Variable, value: object) -> float | str | bytes:
             and low <= value <= high):
         raise ValueError(f"{kind.value} variable '{variable.name}' needs a whole number in "
                          f"[{low}, {high}], not {value!r}")
-    if abs(value) > 2 ** 53:
-        raise ValueError(f"{kind.value} value {value} of '{variable.name}' is beyond 2**53: the "
-                         "float64 exchange cannot carry it exactly")
+    if int(number) != value:
+        raise ValueError(f"{kind.value} value {value} of '{variable.name}' has no exact float64 "
+                         "(it is beyond 2**53): the exchange cannot carry it")
     return number
