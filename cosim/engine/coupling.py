@@ -12,6 +12,11 @@ stepped and read by one native call (``group``), shared with a worker thread (un
 compiler, or with ``native=False``, every component is called from Python; both ways give
 the same values bit for bit.
 
+STRING and BINARY connections (``exchange.ObjectExchange``) are set before the pass
+(Jacobi) or before each component (Gauss-Seidel) from their sources' current values; an FMU
+with any non-real input or output connected is left out of the native group
+(``group_member`` returns None) and stepped from Python.
+
 Iterative coupling repeats a step from the components' saved states, every source now
 advanced, until the exchanged outputs change by less than the tolerance. With
 extrapolation order m >= 1, the first m steps have fewer than m+1 past samples; if every

@@ -43,7 +43,7 @@ from fmpy import fmi2, fmi3
 
 from . import group
 from .errors import ComponentError, ConfigurationError, FmuFileError, TerminationRequested
-from .variables import Causality, Variability, Variable, VariableType
+from .variables import Causality, Variability, Variable, VariableType, exchanged_value
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _WARNING, _DISCARD = 1, 2
@@ -320,7 +320,8 @@ class FmuComponent:
     """One instance of an FMI 2.0 or 3.0 Co-Simulation FMU.
 
     ``path`` is the .fmu file (or an extracted folder); ``start_values`` maps variable names
-    to values applied before initialisation. The FMU is extracted and loaded (once for all
+    to values applied before initialisation (of the variable's type: a number, True/False,
+    ``str`` or ``bytes``; see ``variables.exchanged_value``). The FMU is extracted and loaded (once for all
     instances of the same file, see ``_SharedFmus``) and instantiated in ``setup``, and freed
     in ``terminate``.
     """
@@ -331,7 +332,7 @@ class FmuComponent:
         self,
         path: str | Path,
         name: str,
-        start_values: Mapping[str, float] | None = None,
+        start_values: Mapping[str, float | str | bytes] | None = None,
         debug_logging: bool = False,
         log_capacity: int = 50,
     ) -> None:
@@ -363,6 +364,12 @@ class FmuComponent:
         self.log: deque[str] = deque(maxlen=log_capacity)
         """The latest log messages of the FMU, as ``[status] category: message``."""
         self._start_values = dict(start_values or {})
+        for variable_name, value in self._start_values.items():
+            if variable_name in self.variables:
+                try:
+                    exchanged_value(self.variables[variable_name], value)
+                except ValueError as error:
+                    raise ConfigurationError(f"component '{name}': start value: {error}") from None
         self._start_numbers = {n: v for n, v in self._start_values.items()
                                if n not in self.variables or self.variables[n].type.numeric}
         self._start_handle = self.resolve(list(self._start_numbers))
@@ -382,7 +389,7 @@ class FmuComponent:
         self._unbind()
 
     @property
-    def start_values(self) -> dict[str, float]:
+    def start_values(self) -> dict[str, float | str | bytes]:
         """The start values the component applies before initialisation (name -> value)."""
         return dict(self._start_values)
 

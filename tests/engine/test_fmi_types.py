@@ -304,6 +304,8 @@ def test_events_of_every_type_and_their_mistakes(test_fmus):
         with pytest.raises(ConfigurationError) as error:
             _run([FmuComponent(test_fmus[3] / "typed.fmu", "m")], events=[event])
         assert words in str(error.value) and "m." in str(error.value)
+    with pytest.raises(ConfigurationError, match="start value: uint8 variable 'u8_in' needs a whole"):
+        FmuComponent(test_fmus[3] / "typed.fmu", "m", start_values={"u8_in": -1})
 
 
 def test_an_int64_beyond_the_float64_range_is_refused_not_rounded(test_fmus):
@@ -339,3 +341,37 @@ def test_info_lists_every_type(test_fmus):
                       "Int64", "UInt64", "Boolean", "Enumeration", "String", "Binary", "Float64[3]",
                       "Int32[4]"):
         assert f" {type_name} " in text, type_name
+
+
+def test_gauss_seidel_hands_strings_on_within_the_step(test_fmus):
+    """a before b: b's str_in is a's str_out of the same step ("B" + it + k, typed.c), and
+    an enumeration passes on (b.enum_out = a.enum_out % 3 + 1 = 3 % 3 + 1)."""
+    from cosim.engine import GaussSeidel
+
+    fmus = test_fmus[2]
+    a = FmuComponent(fmus / "typed.fmu", "a")
+    b = FmuComponent(fmus / "typed.fmu", "b", start_values={"str_prefix": "B"})
+    table = Table()
+    connections = [Connection("a.str_out", "b.str_in"), Connection("a.enum_out", "b.enum_in")]
+    Execution(System([a, b], connections), GaussSeidel(order=("a", "b")), STEP, 0.0, 0.2,
+              observers=[Recorder(["a.str_out", "b.str_out", "a.enum_out", "b.enum_out"], [table])]).run()
+    assert set(table.column("a.enum_out")) == {3.0} and set(table.column("b.enum_out")) == {1.0}
+    for k, (first, second) in enumerate(zip(table.column("a.str_out"), table.column("b.str_out"))):
+        assert first == f"xab{k}" and second == f"B{first}{k}"
+
+
+def test_extrapolation_holds_discrete_inputs(test_fmus):
+    """With first-order extrapolation the real input is extrapolated, the integer one held:
+    a.int_out = bounces of the previous point + 2 k, as with order 0."""
+    fmus = test_fmus[3]
+
+    def run(order: int) -> Table:
+        components = [FmuComponent(fmus / "ball.fmu", "ball"), FmuComponent(fmus / "typed.fmu", "a")]
+        table, _ = _run(components, [Connection("ball.bounces", "a.int_in"), Connection("ball.h", "a.real_in")],
+                        ["a.int_out", "a.real_out"], extrapolation_order=order, native=False)
+        return table
+
+    held, extrapolated = run(0), run(1)
+    np.testing.assert_array_equal(extrapolated.column("a.int_out"), held.column("a.int_out"))
+    assert held.column("a.int_out")[-1] == 1 + 2 * round(STOP / STEP)
+    assert not np.array_equal(extrapolated.column("a.real_out"), held.column("a.real_out"))
