@@ -125,10 +125,10 @@ so a '../' or a '/' in it would load a library from outside the FMU."""
 
 @functools.lru_cache(maxsize=64)
 def _parsed_description(path: str, size: int, mtime_ns: int):
-    return read_description(Path(path))
+    return _read_description(Path(path))
 
 
-def read_description(path: Path):
+def _read_description(path: Path):
     """FMPy's model description of an FMU file or extracted folder, checked to be one this
     module can load; anything else is an FmuFileError naming the file and what is wrong."""
     if path.is_dir():
