@@ -41,7 +41,7 @@ from fmpy import fmi2, fmi3
 
 from . import group
 from .errors import ComponentError, ConfigurationError, FmuFileError, TerminationRequested
-from .variables import Causality, Variable, VariableType
+from .variables import Causality, Variability, Variable, VariableType
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _WARNING, _DISCARD = 1, 2
@@ -248,6 +248,8 @@ class FmuComponent:
     in ``terminate``.
     """
 
+    steps_natively = True
+
     def __init__(
         self,
         path: str | Path,
@@ -275,6 +277,7 @@ class FmuComponent:
             if v.causality in _CAUSALITIES and _value_type(v.type) is not None and not v.dimensions
         }
         self.variables = {name_: self._describe(v) for name_, v in self._scalars.items()}
+        self.feedthrough = self._initial_dependencies()
         cs = self.model.coSimulation
         self.can_save_state = bool(cs.canGetAndSetFMUstate)
         self.max_input_derivative_order = 1 if self._major == "2" and cs.canInterpolateInputs else 0
@@ -533,6 +536,19 @@ class FmuComponent:
 
     # -- helpers --------------------------------------------------------------------------
 
+    def _initial_dependencies(self) -> dict[str, tuple[str, ...]]:
+        """Per output, the inputs it depends on in Initialization Mode, from ModelStructure
+        ``InitialUnknowns`` (no ``dependencies`` attribute: every input, as the standard
+        says); an output that is no initial unknown depends on none."""
+        inputs = tuple(n for n, v in self.variables.items() if v.causality is Causality.INPUT)
+        out = {}
+        for unknown in self.model.initialUnknowns:
+            name = unknown.variable.name
+            if name in self.variables and self.variables[name].causality is Causality.OUTPUT:
+                out[name] = inputs if unknown.dependencies is None else tuple(
+                    v.name for v in unknown.dependencies if v.name in inputs)
+        return out
+
     def _describe(self, scalar) -> Variable:
         value_type = _value_type(scalar.type)
         unit = scalar.unit or (scalar.declaredType.unit if scalar.declaredType else None) or ""
@@ -542,7 +558,8 @@ class FmuComponent:
                 start = float(scalar.start)
             except ValueError:
                 start = None
-        return Variable(scalar.name, _CAUSALITIES[scalar.causality], value_type, unit, start)
+        variability = Variability(scalar.variability) if scalar.variability else None
+        return Variable(scalar.name, _CAUSALITIES[scalar.causality], value_type, unit, start, variability)
 
     def _bind(self) -> None:
         """Cache the instance and the C functions called directly (after instantiation)."""
