@@ -29,8 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .algorithm import CouplingStatistics, GaussSeidel, Iteration, Jacobi
-from .errors import (ComponentError, ConfigurationError, ConvergenceError, CosimError,
-                     TerminationRequested)
+from .errors import ComponentError, ConfigurationError, ConvergenceError, CosimError, TerminationRequested
 from .exchange import FIRST, ITERATE, Exchange, ObjectExchange, Port
 from .group import Group, library
 from .initialization import Propagation

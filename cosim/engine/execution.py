@@ -56,7 +56,8 @@ class RunSummary:
     largest_step: float = 0.0
     terminated: str | None = None
     """"terminated by <component> at t=... s" if a component ended the run before the stop
-    time (``end_time`` is then that time), else None."""
+    time (``end_time`` is then that time and ``steps`` the steps completed, accepted ones in
+    an adaptive run), else None."""
 
 
 class Execution:
@@ -112,7 +113,7 @@ class Execution:
         notified: tuple[Observer, ...] = ()
         terminated: TerminationRequested | None = None
         self.time_reached = time_base.start  # s, the end of the last completed step (public: read after a failure)
-        self._completed = 0  # communication steps completed
+        self._completed = 0  # steps completed (accepted ones in an adaptive run)
         try:
             for component in components:
                 component.setup(time_base.start, time_base.stop)
@@ -147,10 +148,9 @@ class Execution:
         for observer in self._observers:
             observer.simulation_finished(end_time)
         c = self._counts
-        steps = c.steps if terminated is None else self._completed
-        return RunSummary(steps, end_time, self.coupling.statistics, c.accepted, c.rejected, c.over_tolerance,
-                          c.smallest * time_base.tick, c.largest * time_base.tick,
-                          None if terminated is None else str(terminated))
+        return RunSummary(c.steps if terminated is None else self._completed, end_time, self.coupling.statistics,
+                          c.accepted, c.rejected, c.over_tolerance, c.smallest * time_base.tick,
+                          c.largest * time_base.tick, None if terminated is None else str(terminated))
 
     def _loop(self) -> None:
         """Fixed steps of one tick, or the given step sequence."""
@@ -174,9 +174,10 @@ class Execution:
             steps = len(self._sequence)
             self._counts = StepCounts(steps, steps, 0, 0, min(self._sequence), max(self._sequence))
 
-    def _notify(self, tick: int, index: int) -> None:
+    def _notify(self, tick: int) -> None:
         time = self.time_base.time(tick)
-        self.time_reached, self._completed = time, index
+        self.time_reached = time
+        self._completed += 1
         for observer in self._observers:
             observer.step_completed(tick, time)
 
