@@ -316,10 +316,6 @@ class ObjectExchange:
         self._links = list(links)
         self._build()
 
-    @property
-    def empty(self) -> bool:
-        return not self._links
-
     def disconnect(self, component: int, variable: str) -> bool:
         """Stop driving an input from its connection; False if it was not connected."""
         before = len(self._links)
@@ -346,6 +342,8 @@ class ObjectExchange:
 
     def _build(self) -> None:
         """Per target component: (source, source handle, target handle) per source."""
+        self.empty = not self._links
+        """True if there is no STRING / BINARY connection (left)."""
         self._transfers: list[list[tuple]] = [[] for _ in self._components]
         for position, target in enumerate(self._components):
             by_source: dict[int, list[Link]] = {}
