@@ -83,20 +83,30 @@ _CALLS = ("get_real", "set_real", "do_step", "get_state", "set_state", "free_sta
 """The ``_Fmi`` functions called through ctypes pointers cached in ``setup``."""
 
 
-T = VariableType
 _NUMERIC = {
-    "2": {"Real": ("Real", c_double, T.REAL), "Integer": ("Integer", c_int, T.INTEGER),
-          "Enumeration": ("Integer", c_int, T.ENUMERATION), "Boolean": ("Boolean", c_int, T.BOOLEAN)},
-    "3": {"Float64": ("Float64", c_double, T.REAL), "Float32": ("Float32", c_float, T.FLOAT32),
-          "Int8": ("Int8", c_int8, T.INT8), "UInt8": ("UInt8", c_uint8, T.UINT8),
-          "Int16": ("Int16", c_int16, T.INT16), "UInt16": ("UInt16", c_uint16, T.UINT16),
-          "Int32": ("Int32", c_int32, T.INTEGER), "UInt32": ("UInt32", c_uint32, T.UINT32),
-          "Int64": ("Int64", c_int64, T.INT64), "UInt64": ("UInt64", c_uint64, T.UINT64),
-          "Enumeration": ("Int64", c_int64, T.ENUMERATION), "Boolean": ("Boolean", c_bool, T.BOOLEAN)},
+    "2": {
+        "Real": ("Real", c_double, VariableType.REAL),
+        "Integer": ("Integer", c_int, VariableType.INTEGER),
+        "Enumeration": ("Integer", c_int, VariableType.ENUMERATION),
+        "Boolean": ("Boolean", c_int, VariableType.BOOLEAN),
+    },
+    "3": {
+        "Float64": ("Float64", c_double, VariableType.REAL),
+        "Float32": ("Float32", c_float, VariableType.FLOAT32),
+        "Int8": ("Int8", c_int8, VariableType.INT8),
+        "UInt8": ("UInt8", c_uint8, VariableType.UINT8),
+        "Int16": ("Int16", c_int16, VariableType.INT16),
+        "UInt16": ("UInt16", c_uint16, VariableType.UINT16),
+        "Int32": ("Int32", c_int32, VariableType.INTEGER),
+        "UInt32": ("UInt32", c_uint32, VariableType.UINT32),
+        "Int64": ("Int64", c_int64, VariableType.INT64),
+        "UInt64": ("UInt64", c_uint64, VariableType.UINT64),
+        "Enumeration": ("Int64", c_int64, VariableType.ENUMERATION),
+        "Boolean": ("Boolean", c_bool, VariableType.BOOLEAN),
+    },
 }
 """Per FMI version, numeric FMI type -> (fmiNGet/Set suffix, C element type, VariableType)."""
-_OBJECTS = {"String": T.STRING, "Binary": T.BINARY}
-del T
+_OBJECTS = {"String": VariableType.STRING, "Binary": VariableType.BINARY}
 
 
 def _value_type(major: str, type_name: str) -> VariableType | None:
