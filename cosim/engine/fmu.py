@@ -140,9 +140,11 @@ def _read_description(path: Path):
         try:
             with zipfile.ZipFile(path) as archive:
                 names = set(archive.namelist())
-        except (zipfile.BadZipFile, OSError) as error:
+        except zipfile.BadZipFile:
             what = "an empty file" if path.stat().st_size == 0 else "not a zip archive, or a truncated one"
             raise FmuFileError(f"{path}: not an FMU ({what})") from None
+        except OSError as error:
+            raise FmuFileError(f"{path}: cannot read the FMU: {error.strerror or error}") from None
         if "modelDescription.xml" not in names:
             raise FmuFileError(f"{path}: not an FMU (no modelDescription.xml in the archive)")
     try:

@@ -132,3 +132,12 @@ def test_a_model_identifier_naming_a_library_outside_the_fmu_is_refused(fmu_dirs
     import ctypes
     ctypes.CDLL(str(evil))
     assert marker.exists()
+
+
+def test_an_fmu_without_a_binary_for_this_platform_is_named(fmu_dirs, tmp_path, capsys):
+    fmu = _rezip(fmu_dirs[2] / "Muscle.fmu", tmp_path / "sources_only.fmu", {"binaries/linux64/Muscle.so": None})
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(f"name: no_binary\nfmus:\n  muscle: {fmu}\n")
+    assert main(["validate", str(scenario)]) == 2
+    err = _one_line_error(capsys, "validate")
+    assert f"{scenario}:3: fmus.muscle: {fmu}: no binary for this platform (binaries/linux64/Muscle.so)" in err

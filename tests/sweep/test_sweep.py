@@ -94,7 +94,7 @@ def test_a_failing_run_is_reported_and_the_others_complete(write_sweep, tmp_path
     row = failed.iloc[0]
     assert json.loads(row["external_forces.0.force"].replace("NaN", "null"))[0] is None   # the NaN push
     assert row["error"].startswith("ComponentError: component 'drive_")
-    assert "failed in fmi2DoStep at t=0.05" in row["error"] and "\n" not in row["error"]
+    assert "failed in fmi2SetReal at t=0.051" in row["error"] and "\n" not in row["error"]  # NaN refused at the set
     assert all(math.isnan(row[m]) for m in METRICS)
     assert Path(row["csv"]).read_text().splitlines()[-1].startswith("# run ended early at t=0.05")  # partial CSV kept
     sidecar = json.loads((plan.runs_dir / f"{row['run']}.csv.json").read_text())
