@@ -13,7 +13,7 @@ from .distribution import PRETENSION, RADIUS, DistributionParameters, _achieved,
 from .dynamics import _inverse_dynamics
 from .jit import kernel
 from .kinematics import (
-    A_LENGTH, B_LENGTH, LegState, Phase, _joint_reference, _reachable, chains, pose, unreachable,
+    A_LENGTH, B_LENGTH, LegState, Phase, UnreachableError, _joint_reference, _reachable, chains, pose, unreachable,
 )
 from .muscles import MUSCLES, REST_LENGTH, MuscleParameters, _forces, _joint_side, _static, moment_arms
 from .params import LegParameters
@@ -114,6 +114,23 @@ class Controller:
     def phase(self, leg: int, t: float) -> Phase:
         """The phase of `leg` at time t (s)."""
         return Phase.STANCE if stance_leg(self.gait, step_index(self.gait, t)) == leg else Phase.SWING
+
+    def first_unreachable(self, stop_time: float, per_step: int = 200,
+                          most: int = 100_000) -> tuple[float, UnreachableError] | None:
+        """The first time t (s) in [0, stop_time] at which the plan leaves a leg's reach, and
+        the error, or None; the plan is sampled `per_step` times per step (at most `most`
+        times in all) and at both ends."""
+        g = self.gait
+        count = min(math.ceil(stop_time / g.step_period * per_step), most)
+        for t in np.linspace(0.0, stop_time, max(count, 1) + 1):
+            k = step_index(g, t)
+            for leg in range(self.legs):
+                stance = stance_leg(g, k) == leg
+                x, z = (_stance_target if stance else _swing_target)(g.packed, k, float(t))[:2]
+                chain = self.chains[Phase.STANCE if stance else Phase.SWING]
+                if not _reachable(chain.packed, x, z):
+                    return float(t), unreachable(chain, x, z)
+        return None
 
     def commands_into(self, t: float, q: np.ndarray, qd: np.ndarray, known_force: tuple[float, float],
                       out: np.ndarray) -> None:

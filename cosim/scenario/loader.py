@@ -2,12 +2,18 @@
 
     scenarios/x.yaml:7: simulation.algorithm: 'jakobi' is not one of jacobi, gauss_seidel
 
-The YAML is composed into nodes first so that each key path keeps its line number.
+The YAML is composed into nodes first so that each key path keeps its line number. Before
+that, the file is bounded: a regular file of at most `MAX_BYTES` of UTF-8 text, and a
+document of at most `MAX_DEPTH` levels of nesting and `MAX_NODES` nodes once every alias is
+expanded (counted on the parser's event stream, so an alias bomb fails before any Python
+object is built); a key given twice in one mapping is an error, not "the last wins".
 """
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 import types
 from pathlib import Path
 from typing import Any, Union, get_args, get_origin
@@ -28,12 +34,39 @@ class ScenarioError(UserError):
 
 Path_ = tuple  # a YAML key path: str keys and int list indices
 
+MAX_BYTES = 256 * 1024
+"""Largest scenario or sweep file read, bytes (the shipped ones are under 2 KiB)."""
+MAX_DEPTH = 32
+"""Deepest nesting of mappings and lists in a document (the schema needs 4)."""
+MAX_NODES = 20_000
+"""Most YAML nodes in a document with every alias expanded (a scenario listing every output
+of the walking system has about 300)."""
+
 
 def format_path(path: Path_) -> str:
     text = ""
     for part in path:
+        part = part if isinstance(part, int) or len(str(part)) <= 60 else f"{str(part)[:57]}..."
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text or "(top level)"
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader reading numbers as YAML 1.2 does: `1e-3` and `1e400` are floats
+    (YAML 1.1 wants a dot, `1.0e-3`, and would read them as strings)."""
+
+
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:float"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(  # after the int resolver, so that 12 stays an int
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                   |[0-9][0-9_]*[eE][-+]?[0-9]+
+                   |\.(?:inf|Inf|INF))$
+                |^\.(?:nan|NaN|NAN)$""", re.X),
+    list("-+0123456789."))
 
 
 class Document:
@@ -43,12 +76,17 @@ class Document:
         self.file = file
         self.value_lines: dict[Path_, int] = {}
         self.key_lines: dict[Path_, int] = {}
-        loader = yaml.SafeLoader(text)
         try:
-            node = loader.get_single_node()
-            if node is None:
-                raise ScenarioError(f"{file}:1: the file is empty (expected a mapping with at least 'name')")
-            self.data = loader.construct_document(node)
+            self._bound(text)
+            loader = _Loader(text)
+            try:
+                node = loader.get_single_node()
+                if node is None:
+                    raise ScenarioError(f"{file}:1: the file is empty (expected a mapping with at least 'name')")
+                self._walk(node, ())
+                self.data = loader.construct_document(node)
+            finally:
+                loader.dispose()
         except yaml.MarkedYAMLError as error:
             mark = error.problem_mark or error.context_mark
             line = mark.line + 1 if mark else 1
@@ -56,15 +94,43 @@ class Document:
             raise ScenarioError(f"{file}:{line}: YAML syntax error: {problem}") from None
         except yaml.YAMLError as error:
             raise ScenarioError(f"{file}: YAML error: {' '.join(str(error).split())}") from None
-        finally:
-            loader.dispose()
-        self._walk(node, ())
+
+    def _bound(self, text: str) -> None:
+        """Depth and alias-expanded node count of the document, from the event stream."""
+        nodes, open_collections, sizes = 0, [], {}
+        for event in yaml.parse(text, Loader=_Loader):
+            line = event.start_mark.line + 1
+            if isinstance(event, yaml.AliasEvent):
+                if any(anchor == event.anchor for anchor, _ in open_collections):
+                    raise ScenarioError(f"{self.file}:{line}: alias *{event.anchor} refers to a mapping or "
+                                        "list that contains it")
+                nodes += sizes.get(event.anchor, 1)
+            elif isinstance(event, (yaml.ScalarEvent, yaml.CollectionStartEvent)):
+                nodes += 1
+                if isinstance(event, yaml.ScalarEvent):
+                    sizes[event.anchor] = 1
+                else:
+                    open_collections.append((event.anchor, nodes - 1))
+                    if len(open_collections) > MAX_DEPTH:
+                        raise ScenarioError(f"{self.file}:{line}: nesting deeper than {MAX_DEPTH} levels")
+            elif isinstance(event, yaml.CollectionEndEvent):
+                anchor, before = open_collections.pop()
+                sizes[anchor] = nodes - before
+            if nodes > MAX_NODES:
+                raise ScenarioError(f"{self.file}:{line}: more than {MAX_NODES} values once aliases are "
+                                    "expanded (an alias bomb?)")
 
     def _walk(self, node: yaml.Node, path: Path_) -> None:
         self.value_lines[path] = node.start_mark.line + 1
         if isinstance(node, yaml.MappingNode):
             for key, value in node.value:
+                if not isinstance(key, yaml.ScalarNode):
+                    raise ScenarioError(f"{self.file}:{key.start_mark.line + 1}: {format_path(path)}: "
+                                        "a key must be a plain name, not a mapping or list")
                 k = key.value
+                if path + (k,) in self.key_lines and key.tag != "tag:yaml.org,2002:merge":
+                    raise ScenarioError(f"{self.file}:{key.start_mark.line + 1}: {format_path(path + (k,))}: "
+                                        f"key given twice (also on line {self.key_lines[path + (k,)]})")
                 self.key_lines[path + (k,)] = key.start_mark.line + 1
                 self._walk(value, path + (k,))
         elif isinstance(node, yaml.SequenceNode):
@@ -129,22 +195,28 @@ def error_message(error: dict) -> tuple[Path_, str, bool]:
     if kind == "extra_forbidden":
         model = _model_at(loc[:-1])
         allowed = f" (allowed: {', '.join(model.model_fields)})" if model else ""
-        return loc, f"unknown key '{loc[-1]}'{allowed}", True
+        return loc, f"unknown key {shown(loc[-1])}{allowed}", True
     if kind == "literal_error":
         # For a list of choices pydantic's loc ends with the index; keep it.
         choices = re.findall(r"'([^']*)'|(\d+)", error["ctx"]["expected"])
         names = ", ".join(a or b for a, b in choices)
-        return loc, f"{given!r} is not one of {names}", False
+        return loc, f"{shown(given)} is not one of {names}", False
     if kind == "missing":
         return loc, "is required", True
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         bound = next(iter(error["ctx"].values()))
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
-        return loc, f"{given!r} must be {op} {bound}", False
-    text = error["msg"]
+        return loc, f"{shown(given)} must be {op} {bound}", False
+    text = str(error["ctx"]["error"]) if kind == "value_error" else error["msg"]
     if given is not None and not isinstance(given, (dict, list)):
-        text = f"{given!r}: {text[0].lower()}{text[1:]}"
+        text = f"{shown(given)}: {text[0].lower()}{text[1:]}"
     return loc, text, False
+
+
+def shown(value: Any, width: int = 60) -> str:
+    """repr of a given value for a one-line message, cut to about `width` characters."""
+    text = repr(value)
+    return text if len(text) <= width else f"{text[:width - 3]}..."
 
 
 def parse(text: str, file: Path | str = "<scenario>") -> tuple[Scenario, Document]:
@@ -173,14 +245,31 @@ def validate(data: dict, line=None) -> tuple[Scenario | None, Path_, str, bool]:
 
 
 def read(file: str | Path) -> str:
-    """The text of a scenario (or sweep) file; a missing or unreadable file is a ScenarioError."""
+    """The text of a scenario (or sweep) file; a missing, unreadable, special (folder, device,
+    FIFO), oversized or non-UTF-8 file is a ScenarioError. The file type is checked before
+    opening (opening a FIFO would wait for a writer) and at most MAX_BYTES + 1 are read."""
     file = Path(file)
     try:
-        return file.read_text(encoding="utf-8")
+        info = os.stat(file)
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file (a device, FIFO or socket)"
+            raise ScenarioError(f"{file}: is {kind}, expected a YAML file")
+        with open(file, "rb") as stream:
+            data = stream.read(MAX_BYTES + 1)
     except FileNotFoundError:
         raise ScenarioError(f"{file}: no such file") from None
     except OSError as error:
         raise ScenarioError(f"{file}: cannot read: {error.strerror}") from None
+    if len(data) > MAX_BYTES:
+        raise ScenarioError(f"{file}: larger than {MAX_BYTES // 1024} KiB, expected a YAML scenario or sweep file")
+    if b"\0" in data:
+        line = data.count(b"\n", 0, data.index(b"\0")) + 1
+        raise ScenarioError(f"{file}:{line}: a NUL byte: not a text file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data.count(b"\n", 0, error.start) + 1
+        raise ScenarioError(f"{file}:{line}: not UTF-8 text (byte 0x{data[error.start]:02x})") from None
 
 
 def check(scenario: Scenario, doc: Document):

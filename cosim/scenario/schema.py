@@ -8,9 +8,10 @@ V.s/mm, Kp = 50 read as 50 V per mm of cable position error) and converted to SI
 
 from __future__ import annotations
 
-from typing import Literal
+import re
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AllowInfNan, BaseModel, BeforeValidator, ConfigDict, Field, Strict, StrictBool, StrictInt, field_validator
 
 from cosim.leg import MUSCLES
 
@@ -27,6 +28,36 @@ GAIN_SI = 1000.0
 """V/mm -> V/m and V.s/mm -> V.s/m."""
 
 
+def _not_a_bool(value):
+    if isinstance(value, bool):
+        raise ValueError("a bool is not a number")
+    return value
+
+
+Number = Annotated[float, Strict(), AllowInfNan(False)]
+"""A finite number: an int or a float, never a bool, a string, NaN or an infinity."""
+Count = StrictInt
+"""A whole number, never a bool or a float."""
+Flag = StrictBool
+"""true or false, never 0/1 or 'yes'."""
+
+NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}")
+"""A scenario or sweep name: a plain file stem (it names out/<name>.csv), at most 100 characters."""
+
+
+def check_name(name: str) -> str:
+    """`name` if it is a plain file stem (NAME), else ValueError saying why."""
+    if not NAME.fullmatch(name):
+        raise ValueError("must be a plain file name stem of at most 100 characters (letters, digits, "
+                         "'_', '.', '-'; no path separators, not starting with '.' or '-'): it names "
+                         "the output out/<name>.csv")
+    return name
+
+
+MAX_STEPS = 10**8
+"""Most communication steps a run may take (1e8 steps of 1 ms is 28 h of simulated time)."""
+
+
 class _Model(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -34,8 +65,8 @@ class _Model(BaseModel):
 class Gains(_Model):
     """PD gains of one muscle's motor position controller, in the paper's units."""
 
-    Kp: float = Field(ge=0, description="Proportional gain, V/mm of cable position error")
-    Kd: float = Field(ge=0, description="Derivative gain, V.s/mm (V per mm/s of cable velocity error)")
+    Kp: Number = Field(ge=0, description="Proportional gain, V/mm of cable position error")
+    Kd: Number = Field(ge=0, description="Derivative gain, V.s/mm (V per mm/s of cable velocity error)")
 
 
 def muscle_number(muscle: str) -> int:
@@ -51,34 +82,34 @@ def default_gains(muscle: str) -> Gains:
 class LegSettings(_Model):
     """Leg geometry and masses (paper Table 3); see cosim.leg.LegParameters."""
 
-    m1: float = Field(2.0, gt=0, description="Thigh mass, kg")
-    m2: float = Field(2.0, gt=0, description="Shank mass, kg")
-    l1: float = Field(0.2, gt=0, description="Thigh length, m")
-    l2: float = Field(0.2, gt=0, description="Shank length, m")
-    r: float = Field(0.03, gt=0, description="Pulley radius of every joint (muscle moment arm), m")
-    body_mass: float = Field(0.0, ge=0, description="Point mass carried at the hip, kg")
-    gravity: float = Field(9.81, ge=0, description="Gravitational acceleration, m/s^2")
+    m1: Number = Field(2.0, gt=0, description="Thigh mass, kg")
+    m2: Number = Field(2.0, gt=0, description="Shank mass, kg")
+    l1: Number = Field(0.2, gt=0, description="Thigh length, m")
+    l2: Number = Field(0.2, gt=0, description="Shank length, m")
+    r: Number = Field(0.03, gt=0, description="Pulley radius of every joint (muscle moment arm), m")
+    body_mass: Number = Field(0.0, ge=0, description="Point mass carried at the hip, kg")
+    gravity: Number = Field(9.81, ge=0, description="Gravitational acceleration, m/s^2")
 
 
 class GaitSettings(_Model):
     """The planned gait (section 2.1); see cosim.leg.GaitParameters. `n_steps` and
     `step_period` default per leg mode: stance = one step of 1 s, walking = 4 steps of 0.5 s."""
 
-    step_length: float = Field(0.1, gt=0, description="Distance between footholds = hip travel per step, m")
-    step_period: float | None = Field(None, gt=0, description="Duration of one step, s (stance: 1.0, walking: 0.5)")
-    clearance: float = Field(0.03, ge=0, description="Peak swing-foot height, m")
-    hip_height: float = Field(0.394, gt=0, description="Planned hip height, m")
-    n_steps: int | None = Field(None, ge=1, description="Number of planned steps (stance: must be 1; walking: 4)")
+    step_length: Number = Field(0.1, gt=0, description="Distance between footholds = hip travel per step, m")
+    step_period: Number | None = Field(None, gt=0, description="Duration of one step, s (stance: 1.0, walking: 0.5)")
+    clearance: Number = Field(0.03, ge=0, description="Peak swing-foot height, m")
+    hip_height: Number = Field(0.394, gt=0, description="Planned hip height, m")
+    n_steps: Count | None = Field(None, ge=1, description="Number of planned steps (stance: must be 1; walking: 4)")
 
 
 class ControlSettings(_Model):
     """Joint-space computed-torque gains of the leg controller."""
 
-    kp: float = Field(400.0, ge=0, description="Position gain, 1/s^2")
-    kd: float = Field(40.0, ge=0, description="Velocity gain, 1/s")
-    force_limit: float = Field(2000.0, gt=0, description="Largest muscle force the distribution may ask, N")
-    rest_length: float = Field(0.1, gt=0, description="Muscle rest length; a longer spring stretch is reported, m")
-    rate_step: float = Field(1e-3, gt=0, description="Time step of the central difference giving the force-reference "
+    kp: Number = Field(400.0, ge=0, description="Position gain, 1/s^2")
+    kd: Number = Field(40.0, ge=0, description="Velocity gain, 1/s")
+    force_limit: Number = Field(2000.0, gt=0, description="Largest muscle force the distribution may ask, N")
+    rest_length: Number = Field(0.1, gt=0, description="Muscle rest length; a longer spring stretch is reported, m")
+    rate_step: Number = Field(1e-3, gt=0, description="Time step of the central difference giving the force-reference "
                              "rate (for the cable velocity reference), s; independent of the communication step so "
                              "that runs at different steps co-simulate the same controller")
 
@@ -86,45 +117,45 @@ class ControlSettings(_Model):
 class ExternalForce(_Model):
     """A force on the body (hip), world frame (x forward, z up), applied by engine events."""
 
-    force: tuple[float, float] = Field((100.0, 0.0), description="Force vector (F_x, F_z), N")
+    force: tuple[Number, Number] = Field((100.0, 0.0), description="Force vector (F_x, F_z), N")
     at: Literal["hip"] = Field("hip", description="Point of application (only the hip)")
-    start: float = Field(0.3, ge=0, description="Time the force starts, s")
-    end: float | None = Field(None, description="Time the force stops, s (None: until the end)")
-    ramp: float = Field(0.0, ge=0, description="Rise (and fall) time of a linear ramp, s (0: a step)")
-    compensated: bool = Field(True, description="The controller knows the force and compensates it through -J^T F, eq. (12)")
+    start: Number = Field(0.3, ge=0, description="Time the force starts, s")
+    end: Number | None = Field(None, description="Time the force stops, s (None: until the end)")
+    ramp: Number = Field(0.0, ge=0, description="Rise (and fall) time of a linear ramp, s (0: a step)")
+    compensated: Flag = Field(True, description="The controller knows the force and compensates it through -J^T F, eq. (12)")
 
 
 class IterationSettings(_Model):
     """Iterative (strong) coupling within each step."""
 
-    tolerance: float = Field(1e-6, gt=0, description="Convergence tolerance on the coupled inputs (their units)")
-    max_iterations: int = Field(10, ge=1, description="Iterations per step at most")
+    tolerance: Number = Field(1e-6, gt=0, description="Convergence tolerance on the coupled inputs (their units)")
+    max_iterations: Count = Field(10, ge=1, description="Iterations per step at most")
 
 
 class AdaptiveSettings(_Model):
     """Error-controlled communication steps (step doubling with rollback through FMU states)."""
 
-    tolerance: float = Field(1e-3, gt=0, description="Relative tolerance on the estimated error of one step of the "
+    tolerance: Number = Field(1e-3, gt=0, description="Relative tolerance on the estimated error of one step of the "
                              "exchanged signals and the hip position, 1")
-    absolute_tolerance: float = Field(0.1, gt=0, description="Absolute tolerance floor, in each signal's unit "
+    absolute_tolerance: Number = Field(0.1, gt=0, description="Absolute tolerance floor, in each signal's unit "
                                       "(N for the muscle forces, whose slack side sits at zero with switching noise)")
-    max_step: float = Field(0.008, gt=0, description="Largest communication step, s")
+    max_step: Number = Field(0.008, gt=0, description="Largest communication step, s")
 
 
 class SimulationSettings(_Model):
     """The co-simulation run."""
 
-    step: float = Field(1e-3, gt=0, description="Communication step, s; with `adaptive` the time base "
+    step: Number = Field(1e-3, gt=0, description="Communication step, s; with `adaptive` the time base "
                         "(every step is a power-of-two multiple of it)")
-    start_time: float = Field(0.0, description="Start time, s")
-    stop_time: float = Field(1.0, gt=0, description="Stop time, s")
+    start_time: Number = Field(0.0, description="Start time, s")
+    stop_time: Number = Field(1.0, gt=0, description="Stop time, s")
     algorithm: Literal["jacobi", "gauss_seidel"] = Field("jacobi", description="Coupling algorithm")
-    extrapolation: Literal[0, 1, 2] = Field(
+    extrapolation: Annotated[Literal[0, 1, 2], BeforeValidator(_not_a_bool)] = Field(
         1, description="Order of input extrapolation: 1 (default) gives every input the line through its "
                        "last two exchanged values, which FMI 2 FMUs that interpolate inputs follow within the step; "
                        "0 holds the latest value")
     iterations: IterationSettings | None = Field(None, description="Iterative coupling (None: non-iterative)")
-    record_every: int = Field(1, ge=1, description="Record every n-th step")
+    record_every: Count = Field(1, ge=1, description="Record every n-th step")
     adaptive: AdaptiveSettings | None = Field(None, description="Error-controlled variable steps (None: fixed step)")
 
 
@@ -142,16 +173,16 @@ class Scenario(_Model):
     description: str = Field("", description="Free text")
     leg: Literal["stance", "walking"] = Field("stance", description="One stance leg (the paper) or two legs walking")
     muscles: tuple[MuscleName, ...] | None = Field(
-        None, description="Muscles simulated (FMUs) per leg; None: e2,f2,e4,f4,e5 for stance, all nine for walking")
+        None, min_length=1, description="Muscles simulated (FMUs) per leg; None: e2,f2,e4,f4,e5 for stance, all nine for walking")
     distribution: Literal["minimum_norm", "infinity_norm", "qp"] = Field(
         "qp", description="Torque distribution over the muscles (qp: minimum norm with pull-only bounds)")
-    co_contraction: tuple[float, float, float, float] = Field(
+    co_contraction: tuple[Number, Number, Number, Number] = Field(
         (0.0, 0.0, 0.0, 0.0), description="Pretension of pairs 1..4, N")
     gains: dict[MuscleName, Gains] = Field(
         default_factory=dict, description="Motor PD gains per muscle in V/mm, V.s/mm (default: paper's, by muscle number)")
-    motor: dict[str, float] = Field(
+    motor: dict[str, Number] = Field(
         default_factory=dict, description="MotorDrive FMU parameter overrides, name -> value in the FMU's unit")
-    muscle: dict[str, float] = Field(
+    muscle: dict[str, Number] = Field(
         default_factory=dict, description="Muscle FMU parameter overrides, name -> value in the FMU's unit")
     leg_parameters: LegSettings = Field(default_factory=LegSettings, description="Leg geometry and masses")
     gait: GaitSettings = Field(default_factory=GaitSettings, description="Planned gait")
@@ -160,6 +191,11 @@ class Scenario(_Model):
     simulation: SimulationSettings = Field(default_factory=SimulationSettings, description="The run")
     outputs: tuple[str, ...] | None = Field(None, description="Recorded 'component.variable's (None: figures 5-10)")
     fmus: FmuPaths = Field(default_factory=FmuPaths, description="Explicit FMU files")
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, name: str) -> str:
+        return check_name(name)
 
     # -- derived ---------------------------------------------------------------------------
 
@@ -193,9 +229,21 @@ def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
         errors.append((("simulation", "stop_time"), f"{sim.stop_time} s must be after start_time {sim.start_time} s"))
     else:
         steps = (sim.stop_time - sim.start_time) / sim.step
-        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+        if not steps <= MAX_STEPS:
+            errors.append((("simulation", "step"), f"{sim.step} s makes {steps:.3g} steps from start_time to "
+                           f"stop_time, more than {MAX_STEPS:.0e}"))
+        elif abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
             errors.append((("simulation", "step"), f"{sim.step} s does not divide stop_time - start_time = "
                            f"{sim.stop_time - sim.start_time} s into whole steps"))
+    plan_end = s.n_steps * s.step_period
+    if sim.stop_time > plan_end * (1 + 1e-12):
+        errors.append((("simulation", "stop_time"), f"{sim.stop_time} s is past the end of the gait plan at "
+                       f"{plan_end:g} s (gait.n_steps {s.n_steps} x gait.step_period {s.step_period:g} s)"))
+    for name in ("Kp", "Kd"):
+        if name in s.motor:
+            errors.append((("motor", name), f"the drive's PD gains are set per muscle under gains: in the paper's "
+                           f"units (gains: {{e2: {{{name}: ...}}}}, V/mm and V.s/mm); motor.{name} would replace "
+                           "them for every muscle in V/m, 1000x softer for the same number"))
     if s.leg == "stance" and s.n_steps != 1:
         errors.append((("gait", "n_steps"), f"{s.n_steps}: a stance scenario has exactly 1 step"))
     for i, push in enumerate(s.external_forces):

@@ -337,6 +337,8 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
             path = (base / given) if not Path(given).is_absolute() else Path(given)
             if not path.exists():
                 raise ModelError(("fmus", key), f"FMU file '{path}' does not exist")
+            if not path.is_file():
+                raise ModelError(("fmus", key), f"FMU file '{path}' is a folder or a device, not an .fmu file")
             explicit[key] = path
     missing = [model for key, model in (("drive", "MotorDrive"), ("muscle", "Muscle")) if key not in explicit]
     built = {}
@@ -405,6 +407,11 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     except ValueError as error:  # a leg, gait or control parameter the leg model rejects
         key = next((k for name, k in REJECTING_MODELS.items() if name in str(error)), ())
         raise ModelError(key, str(error)) from None
+    out_of_reach = leg.controller.first_unreachable(s.simulation.stop_time)
+    if out_of_reach is not None:
+        t, error = out_of_reach
+        raise ModelError(("gait",), f"{error} at t = {t:.4g} s of the plan (the run goes to "
+                         f"simulation.stop_time {s.simulation.stop_time:g} s)")
     x0 = leg.initial_cable_positions()
     components: list = [leg]
     connections: list[Connection] = []

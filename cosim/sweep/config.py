@@ -32,12 +32,12 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator
 
 from cosim.engine import ComponentError
 from cosim.scenario import loader
 from cosim.scenario.run import RunFailed
-from cosim.scenario.schema import Scenario
+from cosim.scenario.schema import Count, Number, Scenario, check_name
 
 from .metrics import METRICS
 
@@ -48,24 +48,40 @@ class _Model(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
+MAX_RUNS = 10_000
+"""Most runs a sweep may generate (counted before any is generated)."""
+
+
 class Range(_Model):
     """Numbers from `start` to `stop` (both included): `num` evenly spaced ones, or every
     `step`. With neither, random mode draws uniformly from [start, stop]."""
 
-    start: float = Field(description="First value")
-    stop: float = Field(description="Last value (included)")
-    num: int | None = Field(None, ge=1, description="Number of evenly spaced values (numpy.linspace)")
-    step: float | None = Field(None, description="Spacing: start, start + step, ... up to stop")
+    start: Number = Field(description="First value")
+    stop: Number = Field(description="Last value (included)")
+    num: Count | None = Field(None, ge=1, le=MAX_RUNS, description="Number of evenly spaced values (numpy.linspace)")
+    step: Number | None = Field(None, description="Spacing: start, start + step, ... up to stop")
+
+    def count(self) -> int | None:
+        """How many discrete values, or None for a continuous range; ValueError for a step
+        of 0 or one that walks away from stop."""
+        if self.num is not None:
+            return self.num
+        if self.step is None:
+            return None
+        if self.step == 0 or (self.stop - self.start) * self.step < 0:
+            raise ValueError(f"step {self.step} never goes from start {self.start} to stop {self.stop}")
+        steps = (self.stop - self.start) / self.step + 1e-9
+        return int(np.floor(steps)) + 1 if steps < MAX_RUNS else MAX_RUNS + 1
 
     def values(self) -> list[float] | None:
         """The discrete values, or None for a continuous range."""
+        count = self.count()
+        if count is None:
+            return None
         if self.num is not None:
             points = np.linspace(self.start, self.stop, self.num)
-        elif self.step is not None:
-            count = int(np.floor((self.stop - self.start) / self.step + 1e-9)) + 1
-            points = self.start + self.step * np.arange(count)
         else:
-            return None
+            points = self.start + self.step * np.arange(count)
         return [float(f"{v:.12g}") for v in points]  # 0.30000000000000004 -> 0.3
 
 
@@ -80,13 +96,18 @@ Axis = Annotated[Union[Annotated[list[Any], Tag("list")], Annotated[Range, Tag("
 class Sweep(_Model):
     """A parameter sweep over one base scenario."""
 
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, name: str | None) -> str | None:
+        return name if name is None else check_name(name)
+
     name: str | None = Field(None, description="Sweep name; default: the sweep file's stem")
     description: str = Field("", description="Free text")
     base: str = Field(description="Base scenario YAML file, relative to the sweep file")
     axes: dict[str, Axis] = Field(min_length=1, description="Scenario key path -> list of values or range")
     mode: Literal["grid", "random"] = Field("grid", description="grid: every combination; random: `samples` draws")
-    samples: int | None = Field(None, ge=1, description="Number of runs (random mode)")
-    seed: int = Field(0, description="Random seed (random mode)")
+    samples: Count | None = Field(None, ge=1, le=MAX_RUNS, description="Number of runs (random mode)")
+    seed: Count = Field(0, ge=0, description="Random seed (random mode)")
     output: str | None = Field(None, description="Output folder, relative to the sweep file (default out/sweeps/<name>/)")
     metrics: tuple[MetricName, ...] | None = Field(None, description="Summary metrics (default: all)")
     scheduler: str | None = Field(None, description="Dask scheduler address (default: a local 2-worker cluster)")
@@ -210,21 +231,27 @@ def combinations(sweep: Sweep, doc) -> list[dict[str, Any]]:
     if sweep.mode == "grid":
         if sweep.samples is not None:
             raise doc.error(("samples",), "is only used with mode: random", key=True)
-        values = []
+        counts, total = {}, 1
         for key, axis in sweep.axes.items():
-            v = axis.values() if isinstance(axis, Range) else list(axis)
-            if v is None:
+            counts[key] = _count(axis, key, doc)
+            if counts[key] is None:
                 raise doc.error(("axes", key), "a grid range needs num or step "
                                 "(only mode: random draws from a continuous range)", key=True)
-            if not v:
+            if not counts[key]:
                 raise doc.error(("axes", key), "has no values")
-            values.append(v)
+            total *= counts[key]
+            if total > MAX_RUNS:
+                raise doc.error(("axes", key), f"the grid has more than {MAX_RUNS} runs up to this axis "
+                                f"({' x '.join(str(n) for n in counts.values())})", key=True)
+        values = [axis.values() if isinstance(axis, Range) else list(axis) for axis in sweep.axes.values()]
         return [dict(zip(keys, combo)) for combo in itertools.product(*values)]
     if sweep.samples is None:
         raise doc.error(("mode",), "random needs samples: N", key=True)
     rng = np.random.default_rng(sweep.seed)
     runs = [{} for _ in range(sweep.samples)]
     for key, axis in sweep.axes.items():
+        if _count(axis, key, doc) is not None and _count(axis, key, doc) > MAX_RUNS:
+            raise doc.error(("axes", key), f"has more than {MAX_RUNS} values", key=True)
         discrete = axis.values() if isinstance(axis, Range) else list(axis)
         if discrete is not None and not discrete:
             raise doc.error(("axes", key), "has no values")
@@ -234,6 +261,16 @@ def combinations(sweep: Sweep, doc) -> list[dict[str, Any]]:
             else:
                 run[key] = copy.deepcopy(discrete[int(rng.integers(len(discrete)))])
     return runs
+
+
+def _count(axis, key: str, doc) -> int | None:
+    """Number of values of one axis (None: a continuous range), a bad step as the file's error."""
+    if not isinstance(axis, Range):
+        return len(axis)
+    try:
+        return axis.count()
+    except ValueError as error:
+        raise doc.error(("axes", key, "step"), str(error)) from None
 
 
 # -- loading ---------------------------------------------------------------------------------
@@ -273,10 +310,12 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
         raise doc.error(*_validation_message(errors, doc)) from None
 
     base_file = file.parent / sweep.base
+    if not base_file.exists():
+        raise doc.error(("base",), f"no such scenario file '{base_file}'")
     try:
-        base_text = base_file.read_text(encoding="utf-8")
-    except OSError:
-        raise doc.error(("base",), f"no such scenario file '{base_file}'") from None
+        base_text = loader.read(base_file)
+    except loader.ScenarioError as error:
+        raise doc.error(("base",), str(error)) from None
     base, base_doc = loader.parse(base_text, base_file)
     try:
         models = fmu_paths(base, base_file.parent)

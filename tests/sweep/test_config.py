@@ -83,6 +83,25 @@ MISTAKES = [
     (HEAD + "axes: {}\n", 2, "axes: "),
     ("base: ../nothere.yaml\naxes:\n  muscle.K: [1]\n", 1, "base: no such scenario file"),
     (HEAD + "axes:\n  muscle.K: [1\n", 4, "YAML syntax error"),
+    # hostile and careless files (issue 10)
+    (HEAD + "axes:\n  muscle.K: {start: 1, stop: 2, step: 0}\n", 3,
+     "axes.muscle.K.step: step 0.0 never goes from start 1.0 to stop 2.0"),
+    (HEAD + "axes:\n  muscle.K: {start: 1, stop: 2, step: -1}\n", 3, "step -1.0 never goes from start 1.0"),
+    (HEAD + "axes:\n  muscle.K: {start: 1, stop: 2, step: 1e-9}\n", 3, "axes.muscle.K: the grid has more than 10000 runs"),
+    (HEAD + "axes:\n  muscle.K: {start: 1, stop: 2, num: 1000000}\n", 3,
+     "axes.muscle.K.num: 1000000 must be <= 10000"),
+    (HEAD + "axes:\n  muscle.K: {start: 1, stop: 2, num: 100}\n  control.kp: {start: 1, stop: 2, num: 101}\n", 4,
+     "axes.control.kp: the grid has more than 10000 runs up to this axis (100 x 101)"),
+    (HEAD + "axes:\n  muscle.K: {start: 1, stop: 2}\nmode: random\nsamples: 1000000\n", 5,
+     "samples: 1000000 must be <= 10000"),
+    (HEAD + "axes:\n  muscle.K: {start: 1, stop: .inf, num: 3}\n", 3, "axes.muscle.K.stop: inf: input should be a finite"),
+    (HEAD + "axes:\n  muscle.K: {start: true, stop: 2, num: 3}\n", 3, "axes.muscle.K.start: True: input should be a valid number"),
+    (HEAD + "axes:\n  muscle.K: [1]\n  muscle.K: [2]\n", 4, "axes.muscle.K: key given twice (also on line 3)"),
+    (HEAD + "name: ../../elsewhere\naxes:\n  muscle.K: [1]\n", 2, "name: '../../elsewhere': must be a plain file name"),
+    ("base: ..\naxes:\n  muscle.K: [1]\n", 1, "base: "),
+    (HEAD + "axes:\n  a: &a [x, x, x, x, x, x, x, x, x, x]\n  b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
+     "  c: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b, *b]\n  d: &d [*c, *c, *c, *c, *c, *c, *c, *c, *c, *c]\n"
+     "  e: [*d, *d, *d, *d, *d, *d, *d, *d, *d, *d]\n", 7, "more than 20000 values once aliases are expanded"),
 ]
 
 
