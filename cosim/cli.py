@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
 from cosim import __version__
-from cosim.errors import UserError
+from cosim.errors import Terminated, UserError
 
 DEFAULT_MODELICA = Path("modelica")
 DEFAULT_FMUS = Path("fmus")
@@ -55,16 +56,22 @@ def _info(args: argparse.Namespace) -> int:
 def _run_monolithic(args: argparse.Namespace) -> int:
     from cosim.scenario import monolithic
     from cosim.scenario.loader import load_built
-    from cosim.scenario.run import default_output
+    from cosim.scenario.run import check_output, default_output, output_folder, run_inputs
 
-    scenario, _, _ = load_built(args.scenario)
+    scenario, built, _ = load_built(args.scenario)
     output = args.output or default_output(scenario.name + "_monolithic")
-    output.parent.mkdir(parents=True, exist_ok=True)
+    check_output(output, run_inputs(args.scenario, built))
+    output_folder(output)
     times = monolithic.grid(scenario, scenario.simulation.step)
     table = monolithic.simulate(scenario, times)
     table.to_csv(output, index=False)
     print(f"{output}  (monolithic reference, scipy Radau, rtol {table.attrs['rtol']:g})")
     return 0
+
+
+def _warner(args: argparse.Namespace):
+    """Prints one warning line on stderr: 'cosim <command>: warning: ...'."""
+    return lambda message: print(f"cosim {args.command}: warning: {message}", file=sys.stderr)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -73,7 +80,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.monolithic:
         return _run_monolithic(args)
     meta = run_file(args.scenario, args.output, progress=False if args.quiet else None,
-                    parallel=not args.one_thread)
+                    parallel=not args.one_thread, warn=_warner(args))
     print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
           f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
     print(f"{sidecar_path(Path(meta['csv']))}")
@@ -113,6 +120,8 @@ def _validate(args: argparse.Namespace) -> int:
     from cosim.scenario.loader import load_built
 
     scenario, built, _ = load_built(args.scenario)
+    for warning in built.warnings:
+        _warner(args)(warning)
     print(f"{args.scenario}: ok ({scenario.leg}, {len(built.system.components)} components, "
           f"{len(built.system.links)} connections, {len(built.events)} events, "
           f"{len(built.outputs)} outputs)")
@@ -223,9 +232,16 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):
+    raise Terminated("SIGTERM")
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 ok, 1 a compare out of band or a failed sweep run, 2 a user mistake,
+    130 interrupted (Ctrl-C), 143 terminated (SIGTERM); SIGTERM stops like Ctrl-C."""
     parser = _parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.handler(args)
     except UserError as error:
@@ -233,8 +249,11 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"cosim {args.command}: error: {error}", file=sys.stderr)
         return error.exit_code
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         if args.debug:
             raise
-        print(f"cosim {args.command}: interrupted", file=sys.stderr)
-        return 130
+        terminated = isinstance(error, Terminated)
+        print(f"cosim {args.command}: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+        return 143 if terminated else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)

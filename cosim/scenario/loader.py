@@ -273,13 +273,16 @@ def read(file: str | Path) -> str:
 
 
 def check(scenario: Scenario, doc: Document):
-    """Build the system once to check names against the models; returns the `Built`."""
+    """Build the system once to check names against the models; returns the `Built`, its
+    warnings as 'file:line: key: message' lines."""
     from .system import ModelError, build
 
     try:
-        return build(scenario, doc.file.parent)
+        built = build(scenario, doc.file.parent)
     except ModelError as error:
         raise doc.error(error.path, error.message) from None
+    built.warnings = [f"{doc.file}:{doc.line(path)}: {format_path(path)}: {message}" for path, message in built.warnings]
+    return built
 
 
 def load_built(file: str | Path):

@@ -4,23 +4,34 @@ The sidecar ``<csv>.json`` holds the validated scenario, the SHA-256 of the scen
 tool and dependency versions, the algorithm, step, units per column, wall time, real-time
 factor (simulated s per wall-clock s) and ``status``: "completed" or "ended early: ...".
 It is written whether the run completes or not; the partial CSV stays.
+
+Both files are written under temporary names in the output's folder and renamed into place
+when the run ends (completed, failed or interrupted), so a reader never sees a half-written
+file; while a run writes, it holds an exclusive lock on ``<csv>.lock`` and a second run
+writing the same output fails at once. An output that is a folder, lies under a file,
+cannot be written, or would overwrite an input (the scenario, an FMU) is refused up front.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import importlib.metadata
 import json
+import os
 import platform
+import tempfile
 import time
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import cosim
 from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ProgressBar, Recorder
-from cosim.errors import UserError
+from cosim.errors import Terminated, UserError
 
 from .loader import load_built
-from .system import algorithm
+from .system import REPO, algorithm
 
 PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
 
@@ -37,6 +48,18 @@ class RunInterrupted(UserError):
     """Ctrl-C during a run; the results so far are kept."""
 
     exit_code = 130
+
+
+class RunTerminated(UserError):
+    """SIGTERM during a run; the results so far are kept, as for Ctrl-C."""
+
+    exit_code = 143
+
+
+class OutputError(UserError):
+    """An output path that cannot or must not be written (exit code 2)."""
+
+    exit_code = 2
 
 
 def versions() -> dict[str, str]:
@@ -58,17 +81,129 @@ def sidecar_path(csv: Path) -> Path:
     return csv.with_name(csv.name + ".json")
 
 
+def _same(a: Path, b: Path) -> bool:
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_output(csv: Path, inputs: Iterable[Path]) -> None:
+    """Refuse an output path that is a folder or would overwrite one of `inputs`, through
+    the CSV, its sidecar or its lock file."""
+    if csv.is_dir():
+        raise OutputError(f"-o {str(csv)!r}: is a folder; give a file name such as {csv / 'results.csv'}")
+    for written in (csv, sidecar_path(csv), lock_path(csv)):
+        for given in inputs:
+            if _same(written, Path(given)):
+                raise OutputError(f"-o {csv}: would overwrite the input {given}")
+
+
+def run_inputs(scenario_file: Path, built) -> list[Path]:
+    """Files a run reads and must never overwrite: the scenario, its FMUs and every
+    project FMU in fmus/."""
+    return [scenario_file, Path(built.models.drive), Path(built.models.muscle), *sorted((REPO / "fmus").glob("*.fmu"))]
+
+
+def lock_path(csv: Path) -> Path:
+    return csv.with_name(csv.name + ".lock")
+
+
+@contextmanager
+def output_lock(csv: Path) -> Iterator[None]:
+    """Hold an exclusive lock on <csv>.lock (fcntl.flock) while writing `csv`; another
+    holder is an OutputError. The lock file is removed on release."""
+    path = lock_path(csv)
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as error:
+            raise OutputError(f"-o {csv}: cannot write in {csv.parent}: {error.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise OutputError(f"{csv}: another cosim run is writing it (it holds {path}); "
+                              "wait for it or choose another -o") from None
+        try:
+            if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                break  # not removed by a holder that released it meanwhile
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        yield
+    finally:
+        os.unlink(path)
+        os.close(fd)
+
+
+def output_folder(csv: Path) -> None:
+    """Create the output's folder; a path under a file, or one that cannot be created, is an OutputError."""
+    above = next((p for p in (csv.parent, *csv.parent.parents) if p.exists()), None)
+    if above is not None and not above.is_dir():
+        raise OutputError(f"-o {csv}: {above} is a file, not a folder")
+    try:
+        csv.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"-o {csv}: cannot create the folder {csv.parent}: {error.strerror}") from None
+
+
+def _temporary(csv: Path, suffix: str) -> Path:
+    """A new empty file next to `csv` (same file system, so that it can be renamed onto it)."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{csv.name}.", suffix=suffix, dir=csv.parent)
+    except OSError as error:
+        raise OutputError(f"-o {csv}: cannot write in {csv.parent}: {error.strerror}") from None
+    os.close(fd)
+    os.chmod(name, 0o644)  # mkstemp's 0600 would hide the results from other users
+    return Path(name)
+
+
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None,
-             parallel: bool = True) -> dict:
+             parallel: bool = True, warn: Callable[[str], None] | None = None) -> dict:
     """Run the scenario file; return the sidecar's content (``parallel``: see
-    `system.algorithm`). A component error or Ctrl-C
-    ends the run with RunFailed / RunInterrupted, after the sidecar (status "ended early: ...")
-    and the partial CSV are written."""
+    `system.algorithm`; ``warn`` is called with each of the scenario's numerical warnings
+    before the run, which the sidecar records too). A component error, Ctrl-C or SIGTERM
+    ends the run with RunFailed / RunInterrupted / RunTerminated, after the sidecar (status
+    "ended early: ...") and the partial CSV are written. A bad output path is an OutputError."""
     scenario_file = Path(scenario_file)
     scenario, built, text = load_built(scenario_file)
+    for warning in built.warnings if warn else ():
+        warn(warning)
     csv = Path(output) if output is not None else default_output(scenario.name)
-    csv.parent.mkdir(parents=True, exist_ok=True)
-    recorder = Recorder(built.outputs, [CsvWriter(csv, flush_every=100)], every=scenario.simulation.record_every)
+    check_output(csv, run_inputs(scenario_file, built))
+    output_folder(csv)
+    with output_lock(csv):
+        partial, sidecar = _temporary(csv, ".csv.tmp"), _temporary(csv, ".json.tmp")
+        try:
+            meta, failure = _run(scenario_file, scenario, built, text, csv, partial, progress, parallel)
+            sidecar.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+            if partial.stat().st_size:  # the recorder began: keep what it wrote, end marker included
+                os.replace(partial, csv)
+            os.replace(sidecar, sidecar_path(csv))
+        finally:
+            for leftover in (partial, sidecar):
+                leftover.unlink(missing_ok=True)
+    if isinstance(failure, Terminated):
+        raise RunTerminated(f"terminated (partial results kept in {csv})") from None
+    if isinstance(failure, KeyboardInterrupt):
+        raise RunInterrupted(f"interrupted (partial results kept in {csv})") from None
+    if isinstance(failure, CosimError):
+        raise RunFailed(f"{failure.summary if isinstance(failure, ComponentError) else failure} "
+                        f"(partial results kept in {csv})", failure) from failure
+    if failure is not None:
+        raise failure
+    return meta
+
+
+def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Path, progress: bool | None,
+         parallel: bool) -> tuple[dict, BaseException | None]:
+    """Run the built scenario recording into `partial`: (sidecar content, the error that
+    ended it early or None)."""
+    recorder = Recorder(built.outputs, [CsvWriter(partial, flush_every=100)], every=scenario.simulation.record_every)
     sim = scenario.simulation
     execution = Execution(built.system, algorithm(scenario, parallel), sim.step, sim.start_time, sim.stop_time,
                           events=built.events,
@@ -88,6 +223,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         "stop_time": sim.stop_time,
         "csv": str(csv),
         "components": [c.name for c in built.system.components],
+        "warnings": list(built.warnings),
     }
     start = time.perf_counter()
     failure: BaseException | None = None
@@ -96,7 +232,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         meta["status"] = "completed"
         meta["coupling"] = {k: v for k, v in vars(summary.coupling).items() if isinstance(v, (int, float))}
         end_time = summary.end_time
-    except BaseException as error:  # noqa: BLE001 - re-raised below after the sidecar
+    except BaseException as error:  # noqa: BLE001 - re-raised by run_file after the sidecar
         failure = error
         end_time = execution.time_reached
         meta["status"] = "ended early: " + " ".join(f"{type(error).__name__}: {error}".split())
@@ -105,12 +241,4 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     meta["end_time"] = end_time
     meta["wall_time_s"] = wall
     meta["real_time_factor"] = (end_time - sim.start_time) / wall if wall > 0 else None
-    sidecar_path(csv).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-    if isinstance(failure, KeyboardInterrupt):
-        raise RunInterrupted(f"interrupted (partial results kept in {csv})") from None
-    if isinstance(failure, CosimError):
-        raise RunFailed(f"{failure.summary if isinstance(failure, ComponentError) else failure} "
-                        f"(partial results kept in {csv})", failure) from failure
-    if failure is not None:
-        raise failure
-    return meta
+    return meta, failure

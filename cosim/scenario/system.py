@@ -16,7 +16,7 @@ The external force inputs leg.F_ext_x / F_ext_z are driven by engine events only
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,7 @@ from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TO
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
+from .numerics import numerical_warnings
 from .schema import GAIN_SI, Scenario
 
 REPO = Path(cosim.__file__).resolve().parents[1]
@@ -372,6 +373,9 @@ class Built:
     events: list
     outputs: tuple[str, ...]
     models: Models
+    warnings: list = field(default_factory=list)
+    """(YAML key path, message) of each reason to distrust the results (`numerics`); the
+    loader turns them into 'file:line: key: message' lines."""
 
 
 def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, float]) -> dict[str, float]:
@@ -452,7 +456,7 @@ def build(s: Scenario, base: Path | None = None) -> Built:
             known = [n for n, v in names[comp].variables.items() if v.causality is not Causality.LOCAL or comp == "leg"]
             raise ModelError(("outputs", i), f"'{ref}': component '{comp}' has no variable '{var}' "
                              f"(it has: {', '.join(known)})")
-    return Built(system, leg, push_events(s), tuple(outputs), models)
+    return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults))
 
 
 def default_outputs(s: Scenario) -> tuple[str, ...]:
