@@ -8,23 +8,34 @@ the client and are named explicitly in the YAML, so workers never build.
 
 A run is done when its CSV exists and its sidecar says ``"status": "completed"``; a re-run
 reuses those (metrics recomputed from the CSV, in the client) and redoes the others.
+
+Ctrl-C (or SIGTERM) stops a sweep within seconds and quietly: the local cluster's worker
+processes are started with SIGINT ignored (a terminal's Ctrl-C reaches its whole process
+group), the client cancels what is left, shuts the cluster down with Dask's logging
+silenced, and writes the summary of what finished (the rest "not run").
 """
 
 from __future__ import annotations
 
+import asyncio
 import json
+import logging
 import math
 import os
+import signal
+import sys
+import threading
 import time
 import uuid
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
 from cosim.compare import read_results
-from cosim.scenario.run import sidecar_path
+from cosim.errors import Terminated, UserError
+from cosim.scenario.run import RunInterrupted, RunTerminated, lock_path, sidecar_path
 
 from . import metrics as metrics_
 from .config import Plan, Run, one_line, run_yaml
@@ -64,6 +75,8 @@ def run_task(task: dict) -> dict:
     start = time.perf_counter()
     try:
         run_file(scenario_file, csv, progress=False, parallel=False)
+    except (RunInterrupted, RunTerminated):
+        raise  # the sweep stops (serial mode: this process got the Ctrl-C)
     except Exception as error:  # noqa: BLE001 - reported with the run's parameters
         result.update(status="failed", error=one_line(error))
     else:
@@ -71,6 +84,50 @@ def run_task(task: dict) -> dict:
         result["metrics"] = metrics_.compute(table, task["push_start"], task["v_max"], task["metrics"])
     result["wall_time_s"] = time.perf_counter() - start
     return result
+
+
+TRACKER_QUIET = "ignore::UserWarning:multiprocessing.resource_tracker"
+
+
+class SweepInterrupted(UserError):
+    """Ctrl-C (exit code 130) or SIGTERM (143) during a sweep; the summary of what finished is written."""
+
+    def __init__(self, message: str, exit_code: int) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+@contextmanager
+def _signal_ignored(signum: int):
+    """`signum` ignored in this block (processes started here inherit that); main thread only."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signum, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signum, previous)
+
+
+@contextmanager
+def _logging_silenced():
+    """No log lines (Dask's) while a cluster is torn down mid-work (closed comms, killed workers)."""
+    logging.disable(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logging.disable(logging.NOTSET)
+
+
+def _stop_workers(cluster, timeout: float = 0.5) -> None:
+    """Close the local cluster's worker processes now, killing a busy one after `timeout` s
+    (Dask's own close waits 4 s for the run in progress)."""
+    async def close_all():
+        await asyncio.gather(*(worker.close(timeout=timeout) for worker in list(cluster.workers.values())),
+                             return_exceptions=True)
+
+    cluster.sync(close_all)
 
 
 @dataclass
@@ -89,6 +146,13 @@ class SweepResult:
         return bool((self.table["status"] == "completed").all())
 
 
+def _completed(plan: Plan, run: Run) -> dict:
+    """The result of a run completed on disk, its metrics computed here from its CSV."""
+    table = read_results(csv_path(plan.runs_dir, run.id))
+    return {"id": run.id, "status": "completed", "error": "",
+            "metrics": metrics_.compute(table, push_start(run), v_max(run, plan.v_max_default), plan.metrics)}
+
+
 def _tasks(plan: Plan) -> tuple[dict[str, dict], dict[str, dict]]:
     """(to run, reused) by run id; a run id shared by several combinations runs once."""
     todo, reused = {}, {}
@@ -96,10 +160,7 @@ def _tasks(plan: Plan) -> tuple[dict[str, dict], dict[str, dict]]:
         if run.status != "pending" or run.id in todo or run.id in reused:
             continue
         if is_done(plan.runs_dir, run.id):
-            table = read_results(csv_path(plan.runs_dir, run.id))
-            reused[run.id] = {"id": run.id, "status": "completed", "error": "", "reused": True,
-                              "metrics": metrics_.compute(table, push_start(run), v_max(run, plan.v_max_default),
-                                                          plan.metrics)}
+            reused[run.id] = dict(_completed(plan, run), reused=True)
         else:
             todo[run.id] = {"id": run.id, "folder": str(plan.runs_dir), "yaml": run_yaml(run.scenario, plan.fmus),
                             "push_start": push_start(run), "v_max": v_max(run, plan.v_max_default),
@@ -121,35 +182,76 @@ def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = No
     todo, results = _tasks(plan)
     reused = len(results)
     plan.runs_dir.mkdir(parents=True, exist_ok=True)
+    stopped: KeyboardInterrupt | None = None
     with _progress(len(todo), progress) as bar:
-        if serial:
-            for run, task in todo.items():
-                results[run] = run_task(task)
-                bar.update()
-        elif todo:
-            from distributed import Client, LocalCluster, as_completed
-
-            with ExitStack() as stack:
-                if scheduler:
-                    client = stack.enter_context(Client(scheduler))
-                else:
-                    cluster = stack.enter_context(LocalCluster(n_workers=n_workers, threads_per_worker=1,
-                                                               processes=True, dashboard_address=":0"))
-                    client = stack.enter_context(Client(cluster))
-                token = uuid.uuid4().hex[:8]
-                futures = {client.submit(run_task, task, key=f"cosim-run-{run}-{token}", pure=False): run
-                           for run, task in todo.items()}
-                for future in as_completed(futures):
-                    run = futures[future]
-                    try:
-                        results[run] = future.result()
-                    except Exception as error:  # noqa: BLE001 - a lost worker, an unpicklable error...
-                        results[run] = {"id": run, "status": "failed", "error": one_line(error), "metrics": {}}
+        try:
+            if serial:
+                for run, task in todo.items():
+                    results[run] = run_task(task)
                     bar.update()
-    table = summary_table(plan, results)
+            elif todo:
+                _on_dask(todo, results, scheduler, n_workers, bar)
+        except (KeyboardInterrupt, RunInterrupted, RunTerminated) as error:
+            stopped = error
+    if stopped is not None:  # runs that completed while the sweep was stopping count too
+        for run in plan.runs:
+            if run.id in todo and run.id not in results and is_done(plan.runs_dir, run.id):
+                results[run.id] = _completed(plan, run)
+        _remove_partial_files(plan.runs_dir, todo.keys() - results.keys())
+    table = summary_table(plan, results, stopped=stopped is not None)
     summary = plan.output / "summary.csv"
     table.to_csv(summary, index=False)
+    if stopped is not None:
+        terminated = isinstance(stopped, (Terminated, RunTerminated))
+        finished = sum(1 for r in results.values() if not r.get("reused"))
+        raise SweepInterrupted(f"{'terminated' if terminated else 'interrupted'} after {finished} of {len(todo)} "
+                               f"runs (summary of what finished in {summary})", 143 if terminated else 130)
     return SweepResult(table, summary, len(todo), reused)
+
+
+def _on_dask(todo: dict[str, dict], results: dict[str, dict], scheduler: str | None, n_workers: int, bar) -> None:
+    """Run the tasks on Dask, results into `results` as they come; on Ctrl-C cancel the rest,
+    shut the cluster down quietly and re-raise."""
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    with ExitStack() as stack:
+        if scheduler:
+            client = stack.enter_context(Client(scheduler))
+        else:
+            # A worker killed mid-run leaves its semaphores to multiprocessing's resource tracker,
+            # which frees them and says so on stderr; the tracker takes this process's -W options.
+            if TRACKER_QUIET not in sys.warnoptions:
+                sys.warnoptions.append(TRACKER_QUIET)
+            with _signal_ignored(signal.SIGINT):  # the worker processes inherit it
+                cluster = stack.enter_context(LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                                           dashboard_address=":0", silence_logs=logging.ERROR))
+            client = stack.enter_context(Client(cluster))
+        token = uuid.uuid4().hex[:8]
+        futures = {client.submit(run_task, task, key=f"cosim-run-{run}-{token}", pure=False): run
+                   for run, task in todo.items()}
+        try:
+            for future in as_completed(futures):
+                run = futures[future]
+                try:
+                    results[run] = future.result()
+                except Exception as error:  # noqa: BLE001 - a lost worker, an unpicklable error...
+                    results[run] = {"id": run, "status": "failed", "error": one_line(error), "metrics": {}}
+                bar.update()
+        except KeyboardInterrupt:
+            stack.enter_context(_signal_ignored(signal.SIGINT))  # a second Ctrl-C does not cut the shutdown
+            stack.enter_context(_logging_silenced())
+            client.cancel(list(futures), force=True)
+            if cluster is not None:
+                _stop_workers(cluster)
+            raise
+
+
+def _remove_partial_files(folder: Path, runs) -> None:
+    """Temporary and lock files of the runs a stopped sweep cut short (their worker was killed)."""
+    for run in runs:
+        for leftover in (*folder.glob(f".{run}.csv.*.tmp"), lock_path(csv_path(folder, run))):
+            leftover.unlink(missing_ok=True)
 
 
 def _cell(value):
@@ -159,13 +261,15 @@ def _cell(value):
     return json.dumps(value)
 
 
-def summary_table(plan: Plan, results: dict[str, dict]) -> pd.DataFrame:
-    """One row per run: run id, parameters, status, metrics, reused, error, csv."""
+def summary_table(plan: Plan, results: dict[str, dict], stopped: bool = False) -> pd.DataFrame:
+    """One row per run: run id, parameters, status, metrics, reused, error, csv; `stopped`:
+    the sweep was interrupted, and the runs without a result are "not run"."""
     rows = []
     for run in plan.runs:
         row = {"run": run.id}
         row.update({key: _cell(value) for key, value in run.params.items()})
-        result = results.get(run.id, {"status": run.status, "error": run.error, "metrics": {}})
+        status = "not run" if stopped and run.status == "pending" else run.status
+        result = results.get(run.id, {"status": status, "error": run.error, "metrics": {}})
         row["status"] = result["status"]
         for name in plan.metrics:
             row[name] = result["metrics"].get(name, math.nan)

@@ -119,10 +119,10 @@ def test_physics(results):
 
 @pytest.mark.slow
 def test_failing_fmu_keeps_partial_csv(tmp_path, capsys):
-    scenario = tmp_path / "nan.yaml"
-    scenario.write_text("name: nan\nexternal_forces:\n  - {force: [.nan, 0.0], start: 0.05, compensated: false}\n"
+    scenario = tmp_path / "huge.yaml"  # 1e9 N: the drives fail at once (a NaN push no longer validates)
+    scenario.write_text("name: huge\nexternal_forces:\n  - {force: [1e9, 0.0], start: 0.05, compensated: false}\n"
                         "simulation: {stop_time: 0.2}\n")
-    csv = tmp_path / "nan.csv"
+    csv = tmp_path / "huge.csv"
     assert run(scenario, csv) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("cosim run: error: component '") and "Traceback" not in err[0]

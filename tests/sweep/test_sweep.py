@@ -18,8 +18,8 @@ from cosim.sweep import METRICS, execute, load
 PUSH_START = 0.05   # s, as in conftest.BASE
 V_MAX = 48.0        # V, as in conftest.BASE
 
-FORCES = [[50.0, 0.0], [100.0, 0.0], [200.0, 0.0], [float("nan"), 0.0]]
-SWEEP = "base: ../base.yaml\naxes:\n  external_forces.0.force: [[50, 0], [100, 0], [200, 0], [.nan, 0]]\n"
+FORCES = [[50.0, 0.0], [100.0, 0.0], [200.0, 0.0], [1e9, 0.0]]   # 1e9 N: the drives fail at once
+SWEEP = "base: ../base.yaml\naxes:\n  external_forces.0.force: [[50, 0], [100, 0], [200, 0], [1e9, 0]]\n"
 
 
 def recomputed(csv_file: Path) -> dict[str, float]:
@@ -92,7 +92,7 @@ def test_a_failing_run_is_reported_and_the_others_complete(write_sweep, tmp_path
     failed = result.table[result.table["status"] == "failed"]
     assert len(failed) == 1
     row = failed.iloc[0]
-    assert json.loads(row["external_forces.0.force"].replace("NaN", "null"))[0] is None   # the NaN push
+    assert json.loads(row["external_forces.0.force"]) == [1e9, 0.0]   # the 1e9 N push
     assert row["error"].startswith("ComponentError: component 'drive_")
     assert "failed in fmi2DoStep at t=0.05" in row["error"] and "\n" not in row["error"]
     assert all(math.isnan(row[m]) for m in METRICS)
