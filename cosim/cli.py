@@ -156,6 +156,13 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0 if result.ok else 1
 
 
+def _output_path(text: str) -> Path:
+    """An -o value: a non-empty path (an empty one would silently mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path")
+    return Path(text)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -172,7 +179,7 @@ def _parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="run a scenario: CSV of the outputs + <csv>.json sidecar")
     run.add_argument("scenario", type=Path, help="scenario YAML file")
-    run.add_argument("-o", "--output", type=Path, default=None,
+    run.add_argument("-o", "--output", type=_output_path, default=None,
                      help="results CSV (default: out/<scenario name>.csv)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.add_argument("--monolithic", action="store_true",
@@ -223,7 +230,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sweep = commands.add_parser("sweep", help="run a parameter sweep of a scenario on Dask: runs/<id>.csv + summary.csv")
     sweep.add_argument("sweep", type=Path, help="sweep YAML file")
-    sweep.add_argument("-o", "--output", type=Path, default=None,
+    sweep.add_argument("-o", "--output", type=_output_path, default=None,
                        help="output folder (default: the file's output:, else out/sweeps/<name>)")
     sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="Dask scheduler, e.g. tcp://host:8786 (default: scheduler: key, else a local 2-worker cluster)")

@@ -35,7 +35,7 @@ import pandas as pd
 
 from cosim.compare import read_results
 from cosim.errors import Terminated, UserError
-from cosim.scenario.run import RunInterrupted, RunTerminated, lock_path, sidecar_path
+from cosim.scenario.run import OutputError, RunInterrupted, RunTerminated, lock_path, sidecar_path
 
 from . import metrics as metrics_
 from .config import Plan, Run, one_line, run_yaml
@@ -181,7 +181,10 @@ def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = No
     one after the other (benchmarks, debugging). Writes and returns the summary."""
     todo, results = _tasks(plan)
     reused = len(results)
-    plan.runs_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        plan.runs_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"output folder {plan.output}: cannot create {plan.runs_dir}: {error.strerror}") from None
     stopped: KeyboardInterrupt | None = None
     with _progress(len(todo), progress) as bar:
         try:

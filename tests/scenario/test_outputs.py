@@ -2,6 +2,7 @@
 input is never overwritten, and concurrent writers of one output never garble it."""
 
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -35,7 +36,9 @@ def refused(capsys, scenario, output, fragment):
 def test_bad_output_paths_are_one_line(tmp_path, capsys, scenario):
     (tmp_path / "file").write_text("x")
     refused(capsys, scenario, tmp_path, f"-o '{tmp_path}': is a folder; give a file name")
-    refused(capsys, scenario, "", "-o '.': is a folder")
+    with pytest.raises(SystemExit) as empty:  # argparse's usage line and error
+        main(["run", str(scenario), "-o", "", "-q"])
+    assert empty.value.code == 2 and capsys.readouterr().err.endswith("error: argument -o/--output: an empty path\n")
     refused(capsys, scenario, tmp_path / "file" / "x.csv", f"{tmp_path / 'file'} is a file, not a folder")
     refused(capsys, scenario, tmp_path / "file" / "deeper" / "x.csv", "is a file, not a folder")
     refused(capsys, scenario, "/proc/x.csv", "-o /proc/x.csv: cannot write in /proc:")
@@ -67,6 +70,16 @@ def test_inputs_are_never_overwritten(tmp_path, capsys, scenario):
     refused(capsys, sidecar_named, tmp_path / "r.csv", f"would overwrite the input {sidecar_named}")
 
 
+def test_bad_sweep_output_folders_are_one_line(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    sweep = ROOT / "scenarios" / "sweeps" / "stance_push.yaml"
+    for output, fragment in ((tmp_path / "file", "cannot create " + str(tmp_path / "file" / "runs") + ": Not a directory"),
+                             ("/proc/x", "output folder /proc/x: cannot create /proc/x/runs:")):
+        assert main(["sweep", str(sweep), "-o", str(output), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and fragment in err, err
+
+
 def test_a_stale_lock_file_does_not_block(tmp_path, capsys, scenario):
     csv = tmp_path / "out" / "r.csv"
     csv.parent.mkdir()
@@ -77,16 +90,19 @@ def test_a_stale_lock_file_does_not_block(tmp_path, capsys, scenario):
 
 @pytest.mark.slow
 def test_concurrent_writers_of_one_output(tmp_path):
-    """A second run of the same output fails at once while the first keeps writing; the
-    CSV appears whole when the first ends."""
-    csv, walk = tmp_path / "walk.csv", tmp_path / "walk.yaml"  # 8000 steps: seconds, not one
-    walk.write_text((ROOT / "scenarios" / "walking_push.yaml").read_text().replace("step: 0.001", "step: 0.00025"))
-    command = [sys.executable, "-m", "cosim", "run", str(walk), "-o", str(csv), "-q"]
+    """A second run of the same output fails at once while the first is writing (held, for
+    the test, with SIGSTOP while it holds the lock); the first then completes whole."""
+    csv = tmp_path / "walk.csv"
+    command = [sys.executable, "-m", "cosim", "run", str(ROOT / "scenarios" / "walking_push.yaml"), "-o", str(csv), "-q"]
     first = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not list(tmp_path.glob(".walk.csv.*.csv.tmp")) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    second = subprocess.run(command, stderr=subprocess.PIPE, text=True, timeout=60)
+        time.sleep(0.01)
+    first.send_signal(signal.SIGSTOP)
+    try:
+        second = subprocess.run(command, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        first.send_signal(signal.SIGCONT)
     _, first_err = first.communicate(timeout=120)
     assert first.returncode == 0, first_err
     assert second.returncode == 2
@@ -94,5 +110,5 @@ def test_concurrent_writers_of_one_output(tmp_path):
         f"cosim run: error: {csv}: another cosim run is writing it (it holds {csv}.lock); "
         "wait for it or choose another -o"]
     frame = pd.read_csv(csv, comment="#")
-    assert len(frame) == 8001 and frame["time"].is_monotonic_increasing and not csv.read_text().count("#")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["walk.csv", "walk.csv.json", "walk.yaml"]
+    assert len(frame) == 2001 and frame["time"].is_monotonic_increasing and not csv.read_text().count("#")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["walk.csv", "walk.csv.json"]
