@@ -231,6 +231,7 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
         summary = execution.run()
         meta["status"] = "completed"
         meta["coupling"] = {k: v for k, v in vars(summary.coupling).items() if isinstance(v, (int, float))}
+        meta["coupling"]["algebraic_loops"] = [vars(loop) for loop in summary.coupling.algebraic_loops]
         end_time = summary.end_time
     except BaseException as error:  # noqa: BLE001 - re-raised by run_file after the sidecar
         failure = error
