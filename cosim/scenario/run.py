@@ -163,8 +163,8 @@ def _temporary(csv: Path, suffix: str) -> Path:
 
 
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None,
-             parallel: bool = True, warn: Callable[[str], None] | None = None) -> dict:
-    """Run the scenario file; return the sidecar's content (``parallel``: see
+             one_thread: bool = False, warn: Callable[[str], None] | None = None) -> dict:
+    """Run the scenario file; return the sidecar's content (``one_thread``: see
     `system.algorithm`; ``warn`` is called with each of the scenario's numerical warnings
     before the run, which the sidecar records too). A component error, Ctrl-C or SIGTERM
     ends the run with RunFailed / RunInterrupted / RunTerminated, after the sidecar (status
@@ -179,7 +179,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     with output_lock(csv):
         partial, sidecar = _temporary(csv, ".csv.tmp"), _temporary(csv, ".json.tmp")
         try:
-            meta, failure = _run(scenario_file, scenario, built, text, csv, partial, progress, parallel)
+            meta, failure = _run(scenario_file, scenario, built, text, csv, partial, progress, one_thread)
             sidecar.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
             if partial.stat().st_size:  # the recorder began: keep what it wrote, end marker included
                 os.replace(partial, csv)
@@ -200,12 +200,12 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
 
 
 def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Path, progress: bool | None,
-         parallel: bool) -> tuple[dict, BaseException | None]:
+         one_thread: bool) -> tuple[dict, BaseException | None]:
     """Run the built scenario recording into `partial`: (sidecar content, the error that
     ended it early or None)."""
     recorder = Recorder(built.outputs, [CsvWriter(partial, flush_every=100)], every=scenario.simulation.record_every)
     sim = scenario.simulation
-    execution = Execution(built.system, algorithm(scenario, parallel), sim.step, sim.start_time, sim.stop_time,
+    execution = Execution(built.system, algorithm(scenario, one_thread), sim.step, sim.start_time, sim.stop_time,
                           events=built.events,
                           observers=[recorder, ProgressBar(disable=None if progress is None else not progress)])
     meta = {
@@ -217,7 +217,7 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
         "algorithm": sim.algorithm,
         "extrapolation": sim.extrapolation,
         "iterations": sim.iterations.model_dump() if sim.iterations else None,
-        "parallel": parallel,
+        "one_thread": one_thread,
         "step": sim.step,
         "start_time": sim.start_time,
         "stop_time": sim.stop_time,
