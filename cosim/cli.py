@@ -122,9 +122,21 @@ def _validate(args: argparse.Namespace) -> int:
     scenario, built, _ = load_built(args.scenario)
     for warning in built.warnings:
         _warner(args)(warning)
-    print(f"{args.scenario}: ok ({scenario.leg}, {len(built.system.components)} components, "
+    print(f"{args.scenario}: ok ({getattr(scenario, 'leg', 'system')}, {len(built.system.components)} components, "
           f"{len(built.system.links)} connections, {len(built.events)} events, "
           f"{len(built.outputs)} outputs)")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from cosim.scenario import systems
+    from cosim.scenario.loader import load_built
+
+    scenario, built, _ = load_built(args.scenario)
+    if not isinstance(scenario, systems.SystemScenario):
+        raise UserError(f"{args.scenario}: a leg scenario cannot be exported yet (its leg component is Python, "
+                        "not an FMU); system scenarios can")
+    print(systems.export(scenario, built, args.output))
     return 0
 
 
@@ -203,6 +215,11 @@ def _parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check a scenario (and its FMU names) without running it")
     validate.add_argument("scenario", type=Path, help="scenario YAML file")
     validate.set_defaults(handler=_validate)
+
+    export = commands.add_parser("export", help="write a system scenario as an SSP package (SystemStructure.ssd + FMUs)")
+    export.add_argument("scenario", type=Path, help="system scenario YAML file (or .ssp)")
+    export.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
+    export.set_defaults(handler=_export)
 
     plot = commands.add_parser("plot", help="PNG figures (paper figs. 5-10, hip path, stick figure) of a results CSV")
     plot.add_argument("results", type=Path, help="results CSV written by 'cosim run'")

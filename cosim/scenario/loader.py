@@ -23,6 +23,7 @@ from pydantic import BaseModel, ValidationError
 
 from cosim.errors import UserError
 
+from . import ssp, systems
 from .schema import Scenario, semantic_errors
 
 
@@ -154,9 +155,14 @@ class Document:
         return ScenarioError(f"{self.file}:{self.line(path, key)}: {format_path(path)}: {message}")
 
 
-def _model_at(path: Path_) -> type[BaseModel] | None:
+def scenario_model(data: Any) -> type[BaseModel]:
+    """The schema of a document: a system scenario (a `system:` key) or a leg scenario."""
+    return systems.SystemScenario if isinstance(data, dict) and "system" in data else Scenario
+
+
+def _model_at(path: Path_, root: type[BaseModel] = Scenario) -> type[BaseModel] | None:
     """The pydantic model that owns the keys at `path` (for listing allowed keys)."""
-    model: Any = Scenario
+    model: Any = root
     for part in path:
         if isinstance(part, int) or not (isinstance(model, type) and issubclass(model, BaseModel)):
             model = _unwrap(model)
@@ -187,13 +193,13 @@ def _unwrap(annotation: Any) -> Any:
     return strip_optional(args[-1] if get_origin(annotation) is dict else args[0])
 
 
-def error_message(error: dict) -> tuple[Path_, str, bool]:
+def error_message(error: dict, root: type[BaseModel] = Scenario) -> tuple[Path_, str, bool]:
     """(key path, message, whether the key itself is at fault) of one pydantic error."""
     loc = tuple(p for p in error["loc"])
     kind = error["type"]
     given = error.get("input")
     if kind == "extra_forbidden":
-        model = _model_at(loc[:-1])
+        model = _model_at(loc[:-1], root)
         allowed = f" (allowed: {', '.join(model.model_fields)})" if model else ""
         return loc, f"unknown key {shown(loc[-1])}{allowed}", True
     if kind == "literal_error":
@@ -233,13 +239,15 @@ def parse(text: str, file: Path | str = "<scenario>") -> tuple[Scenario, Documen
 def validate(data: dict, line=None) -> tuple[Scenario | None, Path_, str, bool]:
     """(Scenario, (), "", False), or (None, key path, message, whether the key itself is at
     fault) for the first mistake; ``line(path)`` orders pydantic's errors as in the file."""
+    model = scenario_model(data)
     try:
-        scenario = Scenario.model_validate(data)
+        scenario = model.model_validate(data)
     except ValidationError as errors:
         listed = errors.errors()
         first = min(listed, key=lambda e: line(tuple(e["loc"]))) if line else listed[0]
-        return (None, *error_message(first))
-    for path, message in semantic_errors(scenario):
+        return (None, *error_message(first, model))
+    found = systems.semantic_errors(scenario) if model is systems.SystemScenario else semantic_errors(scenario)
+    for path, message in found:
         return None, tuple(path), message, False
     return scenario, (), "", False
 
@@ -272,21 +280,41 @@ def read(file: str | Path) -> str:
         raise ScenarioError(f"{file}:{line}: not UTF-8 text (byte 0x{data[error.start]:02x})") from None
 
 
-def check(scenario: Scenario, doc: Document):
-    """Build the system once to check names against the models; returns the `Built`, its
-    warnings as 'file:line: key: message' lines."""
+def check(scenario: Scenario | systems.SystemScenario, doc: Document):
+    """Build the system once to check names against the models; returns the `Built` (or
+    `systems.BuiltSystem`), its warnings as 'file:line: key: message' lines."""
     from .system import ModelError, build
 
     try:
-        built = build(scenario, doc.file.parent)
-    except ModelError as error:
+        if isinstance(scenario, systems.SystemScenario):
+            built = systems.build_system(scenario, doc.file.parent)
+        else:
+            built = build(scenario, doc.file.parent)
+    except (ModelError, systems.SystemScenarioError) as error:
         raise doc.error(error.path, error.message) from None
     built.warnings = [f"{doc.file}:{doc.line(path)}: {format_path(path)}: {message}" for path, message in built.warnings]
     return built
 
 
 def load_built(file: str | Path):
-    """(Scenario, Built system, file text) of a scenario file, every mistake as ScenarioError."""
+    """(Scenario, Built system, file text) of a scenario file, every mistake as ScenarioError.
+    An SSP package (.ssp) runs as it is (`systems.from_ssp`); its text is its
+    SystemStructure.ssd."""
+    file = Path(file)
+    if file.suffix.lower() == ".ssp":
+        return _load_ssp(file)
     text = read(file)
     scenario, doc = parse(text, file)
     return scenario, check(scenario, doc), text
+
+
+def _load_ssp(file: Path):
+    if not file.is_file():
+        raise ScenarioError(f"{file}: no such file")
+    try:
+        scenario = systems.from_ssp(file)
+        built = systems.build_system(scenario, file.parent)
+    except systems.SystemScenarioError as error:
+        raise ScenarioError(error.message) from None
+    text = (ssp.unpacked(file) / "SystemStructure.ssd").read_text(encoding="utf-8", errors="replace")
+    return scenario, built, text

@@ -31,7 +31,8 @@ from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, Progr
 from cosim.errors import Terminated, UserError
 
 from .loader import load_built
-from .system import REPO, algorithm
+from .system import REPO
+from .systems import engine_algorithm
 
 PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
 
@@ -104,7 +105,7 @@ def check_output(csv: Path, inputs: Iterable[Path]) -> None:
 def run_inputs(scenario_file: Path, built) -> list[Path]:
     """Files a run reads and must never overwrite: the scenario, its FMUs and every
     project FMU in fmus/."""
-    return [scenario_file, Path(built.models.drive), Path(built.models.muscle), *sorted((REPO / "fmus").glob("*.fmu"))]
+    return [scenario_file, *map(Path, built.fmu_files.values()), *sorted((REPO / "fmus").glob("*.fmu"))]
 
 
 def lock_path(csv: Path) -> Path:
@@ -205,7 +206,8 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
     ended it early or None)."""
     recorder = Recorder(built.outputs, [CsvWriter(partial, flush_every=100)], every=scenario.simulation.record_every)
     sim = scenario.simulation
-    execution = Execution(built.system, algorithm(scenario, one_thread), sim.step, sim.start_time, sim.stop_time,
+    execution = Execution(built.system, engine_algorithm(sim, one_thread, built.watch), sim.step, sim.start_time,
+                          sim.stop_time,
                           events=built.events,
                           observers=[recorder, ProgressBar(disable=None if progress is None else not progress)])
     meta = {
@@ -213,7 +215,7 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
         "scenario_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
         "scenario": scenario.model_dump(mode="json"),
         "versions": versions(),
-        "fmus": {"drive": str(built.models.drive), "muscle": str(built.models.muscle)},
+        "fmus": {name: str(path) for name, path in built.fmu_files.items()},
         "algorithm": sim.algorithm,
         "extrapolation": sim.extrapolation,
         "iterations": sim.iterations.model_dump() if sim.iterations else None,

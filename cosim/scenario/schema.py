@@ -223,18 +223,8 @@ class Scenario(_Model):
 
 def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
     """Mistakes pydantic's per-field checks cannot see: (YAML key path, message)."""
-    errors: list[tuple[tuple, str]] = []
     sim = s.simulation
-    if not sim.stop_time > sim.start_time:
-        errors.append((("simulation", "stop_time"), f"{sim.stop_time} s must be after start_time {sim.start_time} s"))
-    else:
-        steps = (sim.stop_time - sim.start_time) / sim.step
-        if not steps <= MAX_STEPS:
-            errors.append((("simulation", "step"), f"{sim.step} s makes {steps:.3g} steps from start_time to "
-                           f"stop_time, more than {MAX_STEPS:.0e}"))
-        elif abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
-            errors.append((("simulation", "step"), f"{sim.step} s does not divide stop_time - start_time = "
-                           f"{sim.stop_time - sim.start_time} s into whole steps"))
+    errors = simulation_errors(sim)
     plan_end = s.n_steps * s.step_period
     if sim.stop_time > plan_end * (1 + 1e-12):
         errors.append((("simulation", "stop_time"), f"{sim.stop_time} s is past the end of the gait plan at "
@@ -264,6 +254,22 @@ def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
         errors.append((("co_contraction",), f"pretension {min(s.co_contraction)} N: a muscle only pulls (>= 0 N)"))
     if sim.start_time != 0.0:
         errors.append((("simulation", "start_time"), f"{sim.start_time} s: the gait plan starts at t = 0, so must the run"))
+    return errors
+
+
+def simulation_errors(sim: SimulationSettings) -> list[tuple[tuple, str]]:
+    """Mistakes in the `simulation:` settings of any scenario: (YAML key path, message)."""
+    errors: list[tuple[tuple, str]] = []
+    if not sim.stop_time > sim.start_time:
+        errors.append((("simulation", "stop_time"), f"{sim.stop_time} s must be after start_time {sim.start_time} s"))
+    else:
+        steps = (sim.stop_time - sim.start_time) / sim.step
+        if not steps <= MAX_STEPS:
+            errors.append((("simulation", "step"), f"{sim.step} s makes {steps:.3g} steps from start_time to "
+                           f"stop_time, more than {MAX_STEPS:.0e}"))
+        elif abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+            errors.append((("simulation", "step"), f"{sim.step} s does not divide stop_time - start_time = "
+                           f"{sim.stop_time - sim.start_time} s into whole steps"))
     if sim.adaptive is not None and not sim.adaptive.max_step >= 2 * sim.step:
         errors.append((("simulation", "adaptive", "max_step"),
                        f"{sim.adaptive.max_step} s must be at least twice simulation.step ({sim.step} s), the time base"))

@@ -23,13 +23,9 @@ import numpy as np
 
 import cosim
 from cosim.engine import (
-    Adaptive,
     ConnectionCheckError,
     Connection,
     FmuComponent,
-    GaussSeidel,
-    Iteration,
-    Jacobi,
     PythonComponent,
     Ramp,
     SetValue,
@@ -56,6 +52,7 @@ from cosim.leg.trajectory import hip_position as planned_hip_position
 
 from .numerics import numerical_warnings
 from .schema import GAIN_SI, Scenario
+from .systems import engine_algorithm
 
 REPO = Path(cosim.__file__).resolve().parents[1]
 SIDES = ("left", "right")
@@ -369,6 +366,10 @@ def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> Non
                                           f"[{low}, {high}]{unit}")
 
 
+ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
+"""An adaptive leg run also watches the hip position."""
+
+
 @dataclass
 class Built:
     system: System
@@ -379,6 +380,11 @@ class Built:
     warnings: list = field(default_factory=list)
     """(YAML key path, message) of each reason to distrust the results (`numerics`); the
     loader turns them into 'file:line: key: message' lines."""
+    watch: tuple[str, ...] = ADAPTIVE_WATCH
+
+    @property
+    def fmu_files(self) -> dict[str, Path]:
+        return {"drive": self.models.drive, "muscle": self.models.muscle}
 
 
 def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, float]) -> dict[str, float]:
@@ -484,21 +490,6 @@ def default_outputs(s: Scenario) -> tuple[str, ...]:
     return tuple(out)
 
 
-ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
-
-
 def algorithm(s: Scenario, one_thread: bool = False):
-    """The engine algorithm of the scenario; an adaptive run also watches the hip position.
-    ``one_thread``: no second thread steps FMUs while the leg steps (a sweep's runs already
-    fill the cores)."""
-    sim = s.simulation
-    it = Iteration(sim.iterations.tolerance, sim.iterations.max_iterations) if sim.iterations else None
-    if sim.algorithm == "jacobi":
-        base = Jacobi(extrapolation_order=sim.extrapolation, iteration=it, one_thread=one_thread)
-    else:
-        base = GaussSeidel(extrapolation_order=sim.extrapolation, iteration=it)
-    if sim.adaptive is None:
-        return base
-    a = sim.adaptive
-    return Adaptive(base=base, absolute_tolerance=a.absolute_tolerance, relative_tolerance=a.relative_tolerance,
-                    max_step=a.max_step, per_unit_step=False, watch=ADAPTIVE_WATCH)
+    """The engine algorithm of the leg scenario (`systems.engine_algorithm`, watching the hip)."""
+    return engine_algorithm(s.simulation, one_thread, ADAPTIVE_WATCH)

@@ -1,0 +1,264 @@
+"""System scenarios: any FMUs, their parameters and connections, run like the leg scenarios.
+
+    name: drive_and_muscle
+    system:
+      ssp: package.ssp                 # an SSP package (SystemStructure.ssd + FMUs + values), or:
+      components:                      # name -> FMU file (relative to this file) and start values
+        drive: {fmu: ../fmus/MotorDrive.fmu, parameters: {Kp: 5.0e4}}
+        muscle: {fmu: ../fmus/Muscle.fmu}
+      connections:                     # output -> input, "component.variable"
+        - [drive.x, muscle.x_motor]
+      parameters: {drive.V_max: 48}    # "component.variable" -> start value (after the SSP's)
+    events:                            # set or ramp an input or tunable parameter
+      - {time: 0.3, variable: drive.x_ref, value: 0.01}
+      - {start: 0.5, end: 0.7, variable: drive.x_ref, to: 0.0}
+    simulation: {step: 0.001, stop_time: 1.0}   # as in a leg scenario; default: the SSP's experiment
+    outputs: [drive.x, muscle.f]       # default: every output of every component
+
+`cosim run package.ssp` runs an SSP package as it is (its DefaultExperiment, 1 ms steps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import Field, field_validator, model_validator
+
+from cosim.engine import (
+    Adaptive, ConfigurationError, Connection, FmuComponent, GaussSeidel, Iteration, Jacobi, Ramp, SetValue, System,
+)
+from cosim.engine.variables import Causality
+from cosim.errors import UserError
+
+from . import ssp
+from .schema import Number, SimulationSettings, _Model, check_name, simulation_errors
+
+Reference = Annotated[str, Field(pattern=r"^[^.\s]+\.\S+$", max_length=300)]
+"""'component.variable'."""
+
+
+class ComponentSpec(_Model):
+    """One FMU of the system."""
+
+    fmu: str = Field(max_length=4096, description="The .fmu file (relative to the scenario file)")
+    parameters: dict[str, Number] = Field(default_factory=dict, description="Variable name -> start value")
+
+
+class SystemSpec(_Model):
+    """The components and connections: from an SSP package, listed here, or both (the listed
+    ones added to the package's)."""
+
+    ssp: str | None = Field(None, max_length=4096, description="An SSP package (.ssp, relative to the scenario file)")
+    components: dict[str, ComponentSpec] = Field(default_factory=dict, description="Component name -> FMU")
+    connections: tuple[tuple[Reference, Reference], ...] = Field((), description="(output, input) pairs")
+    parameters: dict[Reference, Number] = Field(default_factory=dict,
+                                                description="'component.variable' -> start value")
+
+    @model_validator(mode="after")
+    def _something(self) -> SystemSpec:
+        if self.ssp is None and not self.components:
+            raise ValueError("give an ssp: package or at least one entry under components:")
+        return self
+
+
+class EventSpec(_Model):
+    """Set `variable` to `value` at `time` (s) and hold it, or ramp it linearly to `to`
+    between `start` and `end` (s), from its value at `start` or from `from`."""
+
+    variable: Reference
+    time: Number | None = Field(None, ge=0, description="s (a set)")
+    value: Number | None = Field(None, description="Held value (a set)")
+    start: Number | None = Field(None, ge=0, description="s (a ramp)")
+    end: Number | None = Field(None, description="s (a ramp)")
+    to: Number | None = Field(None, description="Final value (a ramp)")
+    from_: Number | None = Field(None, alias="from", description="Initial value (a ramp; default: the value at start)")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> EventSpec:
+        ramp = (self.start, self.end, self.to, self.from_)
+        if self.time is not None and self.value is not None and all(v is None for v in ramp):
+            return self
+        if self.start is not None and self.end is not None and self.to is not None and \
+                self.time is None and self.value is None:
+            return self
+        raise ValueError("an event is either {variable, time, value} (a set) or {variable, start, end, to[, from]} "
+                         "(a ramp)")
+
+    @property
+    def engine_event(self) -> SetValue | Ramp:
+        if self.time is not None:
+            return SetValue(self.time, self.variable, self.value)
+        return Ramp(self.start, self.end, self.variable, self.to, self.from_)
+
+
+class SystemScenario(_Model):
+    """A co-simulation of any FMUs (see the module docstring)."""
+
+    name: str = Field(description="Scenario name; default output out/<name>.csv")
+    description: str = Field("", max_length=10_000, description="Free text")
+    system: SystemSpec
+    events: tuple[EventSpec, ...] = Field((), description="Scenario events")
+    simulation: SimulationSettings = Field(default_factory=SimulationSettings, description="The run")
+    outputs: tuple[Reference, ...] | None = Field(None, description="Recorded variables (None: every output)")
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, name: str) -> str:
+        return check_name(name)
+
+
+def semantic_errors(s: SystemScenario) -> list[tuple[tuple, str]]:
+    """Mistakes pydantic's per-field checks cannot see: (YAML key path, message)."""
+    errors = simulation_errors(s.simulation)
+    sim = s.simulation
+    for i, event in enumerate(s.events):
+        for key in ("time", "start", "end"):
+            t = getattr(event, key, None)
+            if t is not None and not sim.start_time <= t < sim.stop_time:
+                errors.append((("events", i, key), f"{t} s is outside the run [{sim.start_time}, {sim.stop_time}) s"))
+        if event.start is not None and not event.end > event.start:
+            errors.append((("events", i, "end"), f"{event.end} s must be after start {event.start} s"))
+    return errors
+
+
+class SystemScenarioError(UserError):
+    """A system scenario entry that does not fit its FMUs; `path` is its YAML key path."""
+
+    exit_code = 2
+
+    def __init__(self, path: tuple, message: str) -> None:
+        super().__init__(message)
+        self.path, self.message = path, message
+
+
+@dataclass
+class BuiltSystem:
+    """What a run needs, as `system.Built` for the leg: the engine system, events, recorded
+    outputs, the FMU files (component -> path), numerical warnings, adaptive watch list."""
+
+    system: System
+    events: list
+    outputs: tuple[str, ...]
+    fmu_files: dict[str, Path]
+    warnings: list = field(default_factory=list)
+    watch: tuple[str, ...] = ()
+
+
+# -- SSP ---------------------------------------------------------------------------------------
+
+
+def read_package(path: Path) -> ssp.Package:
+    """The flat system of an SSP package, mistakes as SystemScenarioError."""
+    try:
+        return ssp.read(path)
+    except ssp.SspError as error:
+        raise SystemScenarioError(("system", "ssp"), f"'{path}' is not a usable SSP package: {error}") from None
+
+
+def from_ssp(package: Path) -> SystemScenario:
+    """The system scenario that runs an SSP package as it is: its DefaultExperiment (1 ms
+    steps), every output recorded."""
+    span = read_package(package).experiment
+    simulation = SimulationSettings() if span is None else SimulationSettings(start_time=span[0], stop_time=span[1])
+    try:
+        name = check_name(package.stem)
+    except ValueError:
+        name = "system"
+    return SystemScenario(name=name, system=SystemSpec(ssp=str(package.resolve())), simulation=simulation)
+
+
+def export(s: SystemScenario, built: BuiltSystem, path: Path) -> Path:
+    """The system of `s` as an SSP package: its FMUs, connectors (every input, output and
+    parameter), connections, start values and the run's span as DefaultExperiment."""
+    components = {}
+    for component in built.system.components:
+        connectors = [ssp.Connector(v.name, v.causality.value) for v in component.variables.values()
+                      if v.causality in (Causality.INPUT, Causality.OUTPUT, Causality.PARAMETER)]
+        components[component.name] = (built.fmu_files[component.name], connectors)
+    connections = [(f"{built.system.components[l.source_component].name}.{l.source_variable}",
+                    f"{built.system.components[l.target_component].name}.{l.target_variable}")
+                   for l in built.system.links]
+    parameters = {f"{c.name}.{k}": v for c in built.system.components for k, v in c.start_values.items()}
+    return ssp.write(path, s.name, components, connections, parameters,
+                     (s.simulation.start_time, s.simulation.stop_time))
+
+
+# -- the engine system -------------------------------------------------------------------------
+
+
+def build_system(s: SystemScenario, base: Path) -> BuiltSystem:
+    """The engine system, events and outputs of `s`; FMU paths relative to `base`. Raises
+    SystemError (with the YAML key path) for anything the FMUs do not have."""
+    spec = s.system
+    fmus: dict[str, Path] = {}
+    connections: list[tuple[str, str]] = []
+    values: dict[str, float] = {}
+    if spec.ssp is not None:
+        file = Path(spec.ssp) if Path(spec.ssp).is_absolute() else base / spec.ssp
+        if not file.is_file():
+            raise SystemScenarioError(("system", "ssp"), f"'{file}' does not exist")
+        package = read_package(file)
+        fmus, connections, values = dict(package.fmus), list(package.connections), dict(package.parameters)
+    for name, component in spec.components.items():
+        path = Path(component.fmu) if Path(component.fmu).is_absolute() else base / component.fmu
+        if not path.is_file():
+            raise SystemScenarioError(("system", "components", name, "fmu"), f"FMU file '{path}' does not exist")
+        fmus[name] = path
+        values.update({f"{name}.{k}": v for k, v in component.parameters.items()})
+    connections += list(spec.connections)
+    values.update(spec.parameters)
+    starts: dict[str, dict[str, float]] = {name: {} for name in fmus}
+    for reference, value in values.items():
+        name, _, variable = reference.partition(".")
+        if name not in starts:
+            raise SystemScenarioError(("system", "parameters", reference), f"no component '{name}' "
+                              f"(components: {', '.join(fmus)})")
+        starts[name][variable] = value
+    components = []
+    for name, path in fmus.items():
+        try:
+            component = FmuComponent(path, name, starts[name])
+        except ConfigurationError as error:
+            raise SystemScenarioError(("system", "components", name), str(error)) from None
+        except UserError:
+            raise
+        components.append(component)
+    try:
+        system = System(components, [Connection(a, b) for a, b in connections])
+    except ConfigurationError as error:
+        raise SystemScenarioError(("system", "connections"), str(error)) from None
+    events = []
+    for i, event in enumerate(s.events):
+        try:
+            system.variable(event.variable)
+        except ConfigurationError as error:
+            raise SystemScenarioError(("events", i, "variable"), str(error)) from None
+        events.append(event.engine_event)
+    if s.outputs is None:
+        outputs = tuple(f"{c.name}.{v.name}" for c in components for v in c.variables.values()
+                        if v.causality is Causality.OUTPUT)
+    else:
+        outputs = s.outputs
+        for i, reference in enumerate(outputs):
+            try:
+                system.variable(reference)
+            except ConfigurationError as error:
+                raise SystemScenarioError(("outputs", i), str(error)) from None
+    return BuiltSystem(system, events, outputs, fmus)
+
+
+def engine_algorithm(sim: SimulationSettings, one_thread: bool = False, watch: tuple[str, ...] = ()):
+    """The engine algorithm of a scenario's `simulation:` settings; an adaptive run also
+    watches `watch` ("component.variable"). ``one_thread``: no second thread steps FMUs."""
+    it = Iteration(sim.iterations.tolerance, sim.iterations.max_iterations) if sim.iterations else None
+    if sim.algorithm == "jacobi":
+        base = Jacobi(extrapolation_order=sim.extrapolation, iteration=it, one_thread=one_thread)
+    else:
+        base = GaussSeidel(extrapolation_order=sim.extrapolation, iteration=it)
+    if sim.adaptive is None:
+        return base
+    a = sim.adaptive
+    return Adaptive(base=base, absolute_tolerance=a.absolute_tolerance, relative_tolerance=a.relative_tolerance,
+                    max_step=a.max_step, per_unit_step=False, watch=watch)
