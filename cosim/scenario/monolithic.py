@@ -94,9 +94,7 @@ class MonolithicSystem:
         self.used = [MUSCLES.index(m) for m in scenario.used_muscles]
         n = len(self.used)
         x0 = self.leg.initial_cable_positions()[0]
-        defaults = {v.name: v.start for v in self.drive.numerics.model.variables}
-        drive_values = [drive_start_values(scenario, m, float(x0[k]), defaults)
-                        for k, m in enumerate(scenario.used_muscles)]
+        drive_values = [drive_start_values(scenario, m, float(x0[k])) for k, m in enumerate(scenario.used_muscles)]
         d, mu = self.drive.numerics, self.muscle.numerics
         self.p_drive = np.column_stack([self.drive.vector(d.parameters, v) for v in drive_values])
         self.p_muscle = np.column_stack([self.muscle.vector(mu.parameters, dict(scenario.muscle))] * n)
@@ -116,7 +114,9 @@ class MonolithicSystem:
         t0 = self.scenario.simulation.start_time
         _, joint, _ = self._leg_side(t0, self.simulator.y)
         d, mu = self.drive.numerics, self.muscle.numerics
-        xd = np.column_stack([self.drive.vector(d.states, v) for v in drive_values])
+        u_d = np.zeros(len(d.inputs))
+        xd = np.column_stack([self.drive.consistent_start(self.drive.vector(d.states, v), u_d, self.p_drive[:, k])
+                              for k, v in enumerate(drive_values)])
         z_d = np.array(self.drive_fn(xd, np.zeros((len(d.inputs), self.n)), self.p_drive, t0)[1])
         u_m = np.zeros((len(mu.inputs), self.n))
         u_m[self.muscle_inputs] = np.vstack([z_d[self.drive_x], z_d[self.drive_v], joint])

@@ -372,15 +372,13 @@ class Built:
     models: Models
 
 
-def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, float]) -> dict[str, float]:
+def drive_start_values(s: Scenario, muscle: str, x0: float) -> dict[str, float]:
     """MotorDrive start values of one muscle: gains in SI, the scenario's overrides, and the
-    motor angle that puts the cable at x0 (m); ``defaults`` are the FMU's parameter values."""
+    cable's start position ``x_start`` = x0 (m)."""
     g = s.gains_of(muscle)
     values = {"Kp": g.Kp * GAIN_SI, "Kd": g.Kd * GAIN_SI}
     values.update(s.motor)
-    ratio = values.get("ratio", defaults["ratio"])
-    r_drum = values.get("r_drum", defaults["r_drum"])
-    values["motor.phi"] = x0 * ratio / r_drum
+    values["x_start"] = x0
     return values
 
 
@@ -408,14 +406,13 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     x0 = leg.initial_cable_positions()
     components: list = [leg]
     connections: list[Connection] = []
-    defaults = {name: v.start for name, v in probe.variables.items()}
     for j in range(s.legs):
         p = leg_prefix(s, j)
         for k, m in enumerate(s.used_muscles):
             tag = muscle_tag(s, j, m)
             drive, muscle = f"drive_{tag}", f"muscle_{tag}"
             components.append(FmuComponent(models.drive, drive,
-                                           drive_start_values(s, m, float(x0[j, k]), defaults)))
+                                           drive_start_values(s, m, float(x0[j, k]))))
             components.append(FmuComponent(models.muscle, muscle, dict(s.muscle)))
             connections += [
                 Connection(f"leg.{p}x_ref_{m}", f"{drive}.x_ref"),

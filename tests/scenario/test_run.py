@@ -39,8 +39,7 @@ def test_system_wiring_and_drive_start():
     start = drive.start_values
     assert start["Kp"] == 5e4 and start["Kd"] == 1e3  # paper's 50 V/mm, 1 V.s/mm
     x0 = built.leg.initial_cable_positions()[0, 0]
-    gear = {name: drive.variables[name].start for name in ("ratio", "r_drum")}
-    assert start["motor.phi"] == pytest.approx(x0 * gear["ratio"] / gear["r_drum"])  # cable starts at x0
+    assert start["x_start"] == x0 and "motor.phi" not in start  # cable starts at x0, set by a parameter
     walking, _ = parse("name: w\nleg: walking\n")
     names = [c.name for c in build(walking).system.components]
     assert "drive_left_e1" in names and "muscle_right_e5" in names and len(names) == 1 + 36

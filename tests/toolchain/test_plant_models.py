@@ -105,8 +105,14 @@ def test_motor_drive_tracks_a_position_step_under_load(fmu_dir):
     error = p["motor.R"] * current / p["Kp"]
     assert result[-1, 2] == pytest.approx(current, rel=1e-4)
     assert result[-1, 1] == pytest.approx(1e-3 - error, rel=1e-5)
-    start = simulate(fmu, ["V", "V_demand"], 1e-5, 5, inputs={"x_ref": 1e-3, "f_load": load})
-    assert start[1, 2] > p["V_max"] and start[1, 1] == p["V_max"]  # the step saturates the drive at first
+    # The step saturates the supply at first (the current limit set out of the way); with the
+    # amplifier's limits the current limiter takes over from the supply within 10 us.
+    unlimited = {"I_peak": 1000.0, "I_cont": 1000.0}
+    flags = ["V", "V_demand", "voltage_saturated", "current_limited"]
+    start = simulate(fmu, flags, 1e-5, 5, start=unlimited, inputs={"x_ref": 1e-3, "f_load": load})
+    assert start[1, 2] > p["V_max"] and start[1, 1] == p["V_max"] and list(start[1, 3:]) == [1.0, 0.0]
+    limited = simulate(fmu, flags, 1e-5, 5, inputs={"x_ref": 1e-3, "f_load": load})
+    assert limited[1, 1] < p["V_max"] and list(limited[1, 3:]) == [0.0, 1.0]
 
 
 def test_direct_feedthrough_outputs_follow_their_inputs_without_a_step(fmu_dir, fmi_version):
