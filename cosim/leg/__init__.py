@@ -30,6 +30,7 @@ Conventions (equation numbers are the paper's):
 from .controller import ControlParameters, Controller, LegCommand, Report
 from .distribution import METHODS, Distribution, DistributionParameters, distribute
 from .dynamics import (
+    base_reaction,
     coriolis_matrix,
     forward_dynamics,
     gravity_torque,
@@ -71,7 +72,7 @@ __all__ = [
     "Chain", "ControlParameters", "Controller", "Distribution", "DistributionParameters",
     "GaitParameters", "LegCommand", "LegParameters", "LegState", "MuscleParameters",
     "PathPoint", "Phase", "Push", "Report", "Simulator", "UnreachableError",
-    "chain", "chains", "coriolis_matrix", "distribute", "forward_dynamics", "full_angles",
+    "base_reaction", "chain", "chains", "coriolis_matrix", "distribute", "forward_dynamics", "full_angles",
     "gravity_torque", "hip", "inverse_dynamics", "inverse_kinematics", "jacobian",
     "joint_reference", "mass_matrix", "mechanical_energy", "moment_arms", "motor_reference",
     "spring_stretch", "stance_target", "step_index", "swing_foot", "swing_target",

@@ -129,3 +129,25 @@ def mechanical_energy(ch: Chain, q2, qd2) -> float:
     z_b = A.length * np.sin(qa) + B.com * np.sin(qa + qb)
     kinetic = 0.5 * qd2 @ mass_matrix(ch, q2) @ qd2
     return float(kinetic + ch.gravity * (A.mass * z_a + B.mass * z_b))
+
+
+def base_reaction(ch: Chain, q2, qd2, qdd2, force=(0.0, 0.0)) -> np.ndarray:
+    """Force (N, world frame) the fixed base exerts on the chain (stance: the ground on the leg
+    through the pinned ankle): Newton's law for the whole chain, sum m_i a_i = R + m g + F,
+    so R = sum m_i a_i - m g - F, with a_i the centre-of-mass accelerations of the links at
+    angles q2, rates qd2 and accelerations qdd2 (from the forward dynamics), g = (0, -g) and F
+    the external tip force (N)."""
+    A, B = ch.proximal, ch.distal
+    qa, qb = ch.chain_angles(np.asarray(q2, dtype=float))
+    wa, wb = np.asarray(ch.signs) * np.asarray(qd2, dtype=float)
+    aa, ab = np.asarray(ch.signs) * np.asarray(qdd2, dtype=float)
+
+    def rotating(radius: float, angle: float, rate: float, acceleration: float) -> np.ndarray:
+        """Acceleration (m/s^2) of a point at `radius` along a line turning at `angle`."""
+        c, s = np.cos(angle), np.sin(angle)
+        return radius * np.array([-s * acceleration - c * rate ** 2, c * acceleration - s * rate ** 2])
+
+    link_a = rotating(A.length, qa, wa, aa)
+    momentum_rate = A.mass * rotating(A.com, qa, wa, aa) + B.mass * (link_a + rotating(B.com, qa + qb, wa + wb, aa + ab))
+    weight = np.array([0.0, -(A.mass + B.mass) * ch.gravity])
+    return momentum_rate - weight - np.asarray(force, dtype=float)

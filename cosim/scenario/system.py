@@ -46,8 +46,10 @@ from cosim.leg import (
     GaitParameters,
     LegParameters,
     MuscleParameters,
+    Phase,
     Simulator,
     UnreachableError,
+    base_reaction,
     moment_arms,
 )
 from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TORQUE_ERROR, V_REF, X_REF
@@ -95,7 +97,11 @@ def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
            _real("F_known_x", O, "N"), _real("F_known_z", O, "N")]
     for name in ("hip_x", "hip_z", "hip_x_planned", "hip_z_planned"):
         out.append(_real(name, O, "m"))
-    out += [_real("hip_vx", O, "m/s"), _real("hip_vz", O, "m/s"), _real("stance_leg", O, "1")]
+    out += [_real("hip_vx", O, "m/s"), _real("hip_vz", O, "m/s"), _real("stance_leg", O, "1"),
+            _real("hip_deviation", O, "m")]
+    if scenario.legs == 1:
+        out += [_real("ankle_Fx", O, "N"), _real("ankle_Fz", O, "N"), _real("cop_x", O, "m"),
+                _real("friction_demand", O, "1")]
     for leg in range(scenario.legs):
         p = leg_prefix(scenario, leg)
         out.append(_real(f"{p}phase", O, "1"))
@@ -210,12 +216,15 @@ class LegComponent(PythonComponent):
                                 for j in range(legs)], dtype=np.intp).reshape(legs, -1)
         # Every output is computed into one buffer (views below) and copied by one put.
         rows = legs * (OBSERVED + COMMAND + 3)
-        self._buffer = np.zeros(rows + len(self.SCALARS))
+        self._scalars = self.SCALARS + (self.ANKLE_SCALARS if legs == 1 else ())
+        self._buffer = np.zeros(rows + len(self._scalars))
         b = self._buffer
         self._observed = b[: legs * OBSERVED].reshape(legs, OBSERVED)
         self._commands = b[legs * OBSERVED: legs * (OBSERVED + COMMAND)].reshape(legs, COMMAND)
         self._tau_m = b[legs * (OBSERVED + COMMAND): rows].reshape(legs, 3)
         self._hip, self._hip_plan, self._F_known = b[rows: rows + 4], b[rows + 4: rows + 6], b[rows + 6: rows + 8]
+        self._stance_leg, self._hip_deviation = b[rows + 8: rows + 9], b[rows + 9: rows + 10]
+        self._ankle = b[rows + 10:]
         to, source = [], []
         for j in range(legs):
             p = leg_prefix(scenario, j)
@@ -226,7 +235,7 @@ class LegComponent(PythonComponent):
                 for name, position in names.items():
                     to.append(ix(f"{p}{name}"))
                     source.append(offset + position)
-        for i, name in enumerate(self.SCALARS):
+        for i, name in enumerate(self._scalars):
             to.append(ix(name))
             source.append(rows + i)
         self._to, self._from = np.array(to, dtype=np.intp), np.array(source, dtype=np.intp)
@@ -239,8 +248,12 @@ class LegComponent(PythonComponent):
         self._reset(scenario.simulation.start_time)
 
     SCALARS = ("hip_x", "hip_z", "hip_vx", "hip_vz", "hip_x_planned", "hip_z_planned", "F_known_x", "F_known_z",
-               "stance_leg")
+               "stance_leg", "hip_deviation")
     """Outputs that are not per leg, in their buffer order."""
+    ANKLE_SCALARS = ("ankle_Fx", "ankle_Fz", "cop_x", "friction_demand")
+    """The paper's stance leg (ankle pinned) only: the ankle's constraint force (N, the ground on
+    the leg), the centre of pressure a flat foot would need for it (m; NaN while the foot would
+    pull, ankle_Fz <= 0) and the friction demand |Fx| / Fz (inf while it would pull)."""
 
     def _observed_names(self) -> dict[str, int]:
         """Per-leg variable name (without the leg prefix) -> position in an observation row."""
@@ -296,8 +309,26 @@ class LegComponent(PythonComponent):
         np.dot(self._forces, self._MT, out=self._tau_m)
         self._hip_plan[:] = planned_hip_position(self.gait, t)
         self._F_known[:] = known
-        self._buffer[-1] = sim.stance
+        self._stance_leg[0] = sim.stance
+        self._hip_deviation[0] = np.hypot(hip[0] - self._hip_plan[0], hip[1] - self._hip_plan[1])
+        if self.scenario.legs == 1:
+            self._ankle_reaction()
         self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
+
+    def _ankle_reaction(self) -> None:
+        """The pinned ankle's constraint force (`leg.base_reaction`, the chain's accelerations
+        from the muscle forces and the external force held over the step just taken) and the
+        centre of pressure x_ankle + tau_ankle / Fz of a massless flat foot on the ground
+        carrying it: its moment balance about the ankle, which is on the ground (z = 0)."""
+        sim, F = self.simulator, (self.values[self._F[0]], self.values[self._F[1]])
+        stance = sim.chains[Phase.STANCE]
+        rates = sim.derivative(sim.y, self._forces, F)
+        fx, fz = base_reaction(stance, sim.y[0:2], sim.y[2:4], rates[2:4], F)
+        ankle_x = self._observed[0, ANKLE]
+        tau_ankle = self._tau_m[0, 2]
+        self._ankle[0], self._ankle[1] = fx, fz
+        self._ankle[2] = ankle_x + tau_ankle / fz if fz > 0 else np.nan
+        self._ankle[3] = abs(fx) / fz if fz > 0 else np.inf
 
     def step(self, time: float, step_size: float) -> None:
         v = self.values

@@ -9,6 +9,7 @@ from cosim.leg import (
     LegParameters,
     LegState,
     Phase,
+    base_reaction,
     full_angles,
     chain,
     coriolis_matrix,
@@ -162,6 +163,48 @@ def test_inverse_then_forward_dynamics_returns_the_planned_accelerations(phase):
         F, acc = RNG.normal(scale=100, size=2), RNG.normal(scale=5, size=2)
         tau = inverse_dynamics(ch, q, qd, qdd, F, acc)
         np.testing.assert_allclose(forward_dynamics(ch, q, qd, tau, F, acc), qdd, rtol=1e-10, atol=1e-9)
+
+
+
+def stance_base_reaction_model():
+    """The ground's force on the stance chain as the generalised force of two base coordinates
+    (xb, zb) added to the stance Lagrangian (positions written from the documented
+    conventions), at xb = zb = 0 with the base at rest: R = d/dt dL/d(xb') - dL/dxb - F."""
+    t = sp.Symbol("t")
+    th3, th2, xb, zb = (sp.Function(n)(t) for n in ("th3", "th2", "xb", "zb"))
+    u = lambda phi: sp.Matrix([sp.cos(phi), sp.sin(phi)])  # noqa: E731
+    base = sp.Matrix([xb, zb])
+    knee = base + P.l2 * u(th3)
+    hip = knee + P.l1 * u(th2 + th3)
+    bodies = [(P.m2, knee + (P.lc2 / P.l2) * (base - knee), th3, P.I2),
+              (P.m1, hip + (P.lc1 / P.l1) * (knee - hip), th2 + th3, P.I1), (P.body_mass, hip, None, 0)]
+    T = V = 0
+    for m, p, angle, inertia in bodies:
+        v = p.diff(t)
+        T += sp.Rational(1, 2) * m * (v.T * v)[0] + (sp.Rational(1, 2) * inertia * angle.diff(t) ** 2 if angle is not None else 0)
+        V += m * P.gravity * p[1]
+    L = T - V
+    a, b, ad, bd, add, bdd = sp.symbols("a b ad bd add bdd")
+    subs = {th3.diff(t, 2): add, th2.diff(t, 2): bdd, th3.diff(t): ad, th2.diff(t): bd}
+    rest = {xb.diff(t, 2): 0, zb.diff(t, 2): 0, xb.diff(t): 0, zb.diff(t): 0}
+    eom = [(sp.diff(L.diff(c.diff(t)), t) - L.diff(c)).subs(rest).subs(subs).subs({th3: a, th2: b, xb: 0, zb: 0})
+           for c in (xb, zb)]
+    return sp.lambdify((a, b, ad, bd, add, bdd), sp.Matrix(eom), "numpy")
+
+
+def test_stance_base_reaction_equals_the_lagrangian_constraint_force():
+    """base_reaction (Newton on the links' centres of mass) against the generalised force of
+    base coordinates in the Lagrangian, over random states, accelerations and tip forces."""
+    reaction = stance_base_reaction_model()
+    ch = chain(P, Phase.STANCE)
+    for _ in range(25):
+        q = np.array([RNG.uniform(0.3, 2.8), RNG.uniform(-1.0, 1.5)])
+        qd, qdd, F = RNG.normal(scale=3.0, size=2), RNG.normal(scale=20.0, size=2), RNG.normal(scale=100.0, size=2)
+        expected = np.ravel(reaction(*q, *qd, *qdd)) - F
+        np.testing.assert_allclose(base_reaction(ch, q, qd, qdd, F), expected, rtol=1e-12, atol=1e-10)
+    # at rest the ground carries the weight of the whole chain (body mass included)
+    weight = (P.m1 + P.m2 + P.body_mass) * P.gravity
+    np.testing.assert_allclose(base_reaction(ch, np.array([1.2, 0.5]), np.zeros(2), np.zeros(2)), [0.0, weight], atol=1e-12)
 
 
 ENERGY_BOUND = 1e-6  # J, over 10 s of motion with energies of a few J
