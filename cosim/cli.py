@@ -67,7 +67,12 @@ def _run_monolithic(args: argparse.Namespace) -> int:
     return 0
 
 
+STRICT_EXIT = 3
+"""`cosim run --strict`: the run completed with run-health warnings."""
+
+
 def _run(args: argparse.Namespace) -> int:
+    from cosim.scenario.health import report
     from cosim.scenario.run import run_file, sidecar_path
 
     if args.monolithic:
@@ -77,7 +82,11 @@ def _run(args: argparse.Namespace) -> int:
     print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
           f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
     print(f"{sidecar_path(Path(meta['csv']))}")
-    return 0
+    summary, warnings = report(meta["health"])
+    print("\n".join(summary))
+    for line in warnings:
+        print(f"cosim run: {line}", file=sys.stderr)
+    return STRICT_EXIT if args.strict and warnings else 0
 
 
 def _convergence(args: argparse.Namespace) -> int:
@@ -171,6 +180,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--one-thread", action="store_true",
                      help="step the FMUs on the calling thread only (no worker thread: for a machine whose "
                           "other cores are busy; the results are bit-identical)")
+    run.add_argument("--strict", action="store_true",
+                     help=f"exit with code {STRICT_EXIT} when the run completed with run-health warnings")
     run.set_defaults(handler=_run)
 
     convergence = commands.add_parser("convergence", help="co-simulation error against the monolithic reference, per step and algorithm")

@@ -23,7 +23,8 @@ Concepts, one module each, after libcosim:
   observers after it. Steps are one tick (fixed), a given ``step_sequence`` of ticks, or
   chosen by ``Adaptive`` (power-of-two ticks, landing on event times and the stop time);
   ``RunSummary`` reports accepted/rejected steps and the smallest/largest step.
-- **observers** (``observers``): ``Recorder`` feeding ``CsvWriter`` / ``Table`` sinks, and
+- **observers** (``observers``): ``Recorder`` feeding ``CsvWriter`` / ``Table`` sinks,
+  ``Statistics`` (extremes, RMS, time with flags set, without keeping samples) and
   ``ProgressBar``.
 - **errors** (``errors``): ``CosimError`` and its subclasses.
 
@@ -50,7 +51,7 @@ from .errors import (
 from .events import Event, Ramp, SetValue
 from .execution import Execution, RunSummary
 from .fmu import FmuComponent, describe_fmu
-from .observers import CsvWriter, Observer, ProgressBar, Recorder, RunInfo, Sink, Table
+from .observers import CsvWriter, Observer, ProgressBar, Recorder, RunInfo, SignalStatistics, Sink, Statistics, Table
 from .system import Connection, System
 from .variables import Causality, Variable, VariableType
 
@@ -82,7 +83,9 @@ __all__ = [
     "RunInfo",
     "RunSummary",
     "SetValue",
+    "SignalStatistics",
     "Sink",
+    "Statistics",
     "System",
     "Table",
     "Variable",

@@ -1,13 +1,14 @@
 """Observers: notified by the execution after each step; they never sit in stepping code.
 
 ``Recorder`` samples chosen variables every n completed steps and hands rows to sinks (``CsvWriter``,
-``Table``); ``ProgressBar`` shows progress with tqdm.
+``Table``); ``Statistics`` accumulates extremes, RMS and time with flags set without
+keeping samples; ``ProgressBar`` shows progress with tqdm.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, TextIO
@@ -72,6 +73,32 @@ class _Probe:
     columns: np.ndarray
 
 
+def _probes(system: System, variables: Sequence[str], first_column: int = 0) -> list[_Probe]:
+    """Probes reading ``variables`` ("component.variable") into the columns ``first_column``,
+    ``first_column + 1``, ... of a row, one probe (one get call) per component."""
+    grouped: dict[str, list[tuple[int, str]]] = {}
+    for column, reference in enumerate(variables, start=first_column):
+        _, variable = system.variable(reference)
+        grouped.setdefault(VariableRef.parse(reference).component, []).append((column, variable.name))
+    probes = []
+    for name, entries in grouped.items():
+        component = system.components[system.position(name)]
+        values = np.zeros(len(entries))
+        probes.append(_Probe(
+            component=component,
+            handle=component.resolve([variable for _, variable in entries], values),
+            values=values,
+            columns=np.array([column for column, _ in entries], dtype=np.intp),
+        ))
+    return probes
+
+
+def _read(probes: list[_Probe], row: np.ndarray) -> None:
+    for probe in probes:
+        probe.component.get(probe.handle, probe.values)
+        row[probe.columns] = probe.values
+
+
 class Recorder:
     """Samples ``variables`` ("component.variable") after every ``every``-th completed step.
 
@@ -94,22 +121,9 @@ class Recorder:
 
     def simulation_started(self, run: RunInfo) -> None:
         self.units = {"time": "s"}
-        grouped: dict[str, list[tuple[int, str]]] = {}
-        for column, reference in enumerate(self.variables, start=1):
-            _, variable = run.system.variable(reference)
-            self.units[reference] = variable.unit
-            component = VariableRef.parse(reference).component
-            grouped.setdefault(component, []).append((column, variable.name))
-        self._probes = []
-        for name, entries in grouped.items():
-            component = run.system.components[run.system.position(name)]
-            values = np.zeros(len(entries))
-            self._probes.append(_Probe(
-                component=component,
-                handle=component.resolve([variable for _, variable in entries], values),
-                values=values,
-                columns=np.array([column for column, _ in entries], dtype=np.intp),
-            ))
+        for reference in self.variables:
+            self.units[reference] = run.system.variable(reference)[1].unit
+        self._probes = _probes(run.system, self.variables, first_column=1)
         self._last_step = run.step_count
         self._count = 0
         for sink in self._sinks:
@@ -122,9 +136,7 @@ class Recorder:
             return
         row = self._row
         row[0] = time
-        for probe in self._probes:
-            probe.component.get(probe.handle, probe.values)
-            row[probe.columns] = probe.values
+        _read(self._probes, row)
         for sink in self._sinks:
             sink.write(row)
 
@@ -205,6 +217,91 @@ class Table:
     def column(self, variable: str) -> np.ndarray:
         """Recorded values of ``variable`` ("component.variable")."""
         return np.array([row[self.columns.index(variable)] for row in self._rows])
+
+
+@dataclass(frozen=True)
+class SignalStatistics:
+    """One variable over a run: extremes with the time they were reached (s), peak |x| and
+    RMS (each sample held until the next). NaN samples are skipped by the extremes."""
+
+    minimum: float
+    time_of_minimum: float
+    maximum: float
+    time_of_maximum: float
+    peak: float
+    rms: float
+
+
+class Statistics:
+    """Running statistics of ``variables`` ("component.variable") over the completed steps
+    (the initial values included), without keeping the samples:
+
+    - per variable a `SignalStatistics`;
+    - per named group of ``flags`` (variables read as set when > 0.5) the time (s) during
+      which any of them is set (`flag_times`);
+    - ``constants``: variables read once after the initialisation (e.g. parameters).
+
+    A sample at t_k stands for the interval [t_k, t_k+1) (the last one for none), so
+    times and RMS cover the run's length ``duration`` (s).
+    """
+
+    def __init__(self, variables: Sequence[str], flags: Mapping[str, Sequence[str]] | None = None,
+                 constants: Sequence[str] = ()) -> None:
+        flags = dict(flags or {})
+        self.variables = tuple(dict.fromkeys([*variables, *(v for group in flags.values() for v in group)]))
+        position = {v: k for k, v in enumerate(self.variables)}
+        self._groups = {name: np.array([position[v] for v in group], dtype=np.intp) for name, group in flags.items()}
+        self._constant_names = tuple(constants)
+        self.constants: dict[str, float] = {}
+        self.duration = 0.0
+
+    def simulation_started(self, run: RunInfo) -> None:
+        n = len(self.variables)
+        self._probes = _probes(run.system, self.variables)
+        self._row, self._previous = np.zeros(n), np.zeros(n)
+        self._minimum, self._maximum = np.full(n, np.inf), np.full(n, -np.inf)
+        self._time_of_minimum, self._time_of_maximum = np.zeros(n), np.zeros(n)
+        self._peak, self._square = np.zeros(n), np.zeros(n)
+        self._flag_time = np.zeros(len(self._groups))
+        self._time: float | None = None
+        self.duration = 0.0
+        values = np.zeros(len(self._constant_names))
+        _read(_probes(run.system, self._constant_names), values)
+        self.constants = dict(zip(self._constant_names, values.tolist()))
+
+    def step_completed(self, step: int, time: float) -> None:
+        row, previous = self._previous, self._row  # swap: the last sample becomes the previous
+        self._row, self._previous = row, previous
+        _read(self._probes, row)
+        if self._time is not None:
+            dt = time - self._time
+            self.duration += dt
+            self._square += dt * previous * previous
+            for k, group in enumerate(self._groups.values()):
+                if np.any(previous[group] > 0.5):
+                    self._flag_time[k] += dt
+        self._time = time
+        lower, higher = row < self._minimum, row > self._maximum
+        self._minimum[lower], self._time_of_minimum[lower] = row[lower], time
+        self._maximum[higher], self._time_of_maximum[higher] = row[higher], time
+        np.fmax(self._peak, np.abs(row), out=self._peak)
+
+    def simulation_finished(self, time: float) -> None:
+        pass
+
+    def simulation_aborted(self, time: float, reason: str) -> None:
+        pass
+
+    def flag_times(self) -> dict[str, float]:
+        """Per flag group the time (s) during which any of its variables was set."""
+        return dict(zip(self._groups, self._flag_time.tolist()))
+
+    def result(self) -> dict[str, SignalStatistics]:
+        """Per variable its statistics so far (RMS 0 before any step)."""
+        rms = np.sqrt(self._square / self.duration) if self.duration > 0 else np.zeros_like(self._square)
+        return {name: SignalStatistics(*(float(a[k]) for a in (self._minimum, self._time_of_minimum, self._maximum,
+                                                                 self._time_of_maximum, self._peak, rms)))
+                for k, name in enumerate(self.variables)}
 
 
 class ProgressBar:

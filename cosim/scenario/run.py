@@ -2,7 +2,8 @@
 
 The sidecar ``<csv>.json`` holds the validated scenario, the SHA-256 of the scenario file,
 tool and dependency versions, the algorithm, step, units per column, wall time, real-time
-factor (simulated s per wall-clock s) and ``status``: "completed" or "ended early: ...".
+factor (simulated s per wall-clock s), ``status``: "completed" or "ended early: ...", and
+``health`` (`health.summary`: how physical the run was, its warnings).
 It is written whether the run completes or not; the partial CSV stays.
 """
 
@@ -19,6 +20,7 @@ import cosim
 from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ProgressBar, Recorder
 from cosim.errors import UserError
 
+from . import health
 from .loader import load_built
 from .system import algorithm
 
@@ -69,10 +71,13 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     csv = Path(output) if output is not None else default_output(scenario.name)
     csv.parent.mkdir(parents=True, exist_ok=True)
     recorder = Recorder(built.outputs, [CsvWriter(csv, flush_every=100)], every=scenario.simulation.record_every)
+    watched = health.watches(built.system)
+    statistics = health.observer(watched)
     sim = scenario.simulation
     execution = Execution(built.system, algorithm(scenario, parallel), sim.step, sim.start_time, sim.stop_time,
                           events=built.events,
-                          observers=[recorder, ProgressBar(disable=None if progress is None else not progress)])
+                          observers=[recorder, statistics,
+                                     ProgressBar(disable=None if progress is None else not progress)])
     meta = {
         "scenario_file": str(scenario_file),
         "scenario_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
@@ -91,8 +96,10 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     }
     start = time.perf_counter()
     failure: BaseException | None = None
+    coupling = None
     try:
         summary = execution.run()
+        coupling = summary.coupling
         meta["status"] = "completed"
         meta["coupling"] = {k: v for k, v in vars(summary.coupling).items() if isinstance(v, (int, float))}
         meta["coupling"]["algebraic_loops"] = [vars(loop) for loop in summary.coupling.algebraic_loops]
@@ -106,6 +113,8 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     meta["end_time"] = end_time
     meta["wall_time_s"] = wall
     meta["real_time_factor"] = (end_time - sim.start_time) / wall if wall > 0 else None
+    if statistics.duration > 0:
+        meta["health"] = health.summary(watched, statistics, coupling)
     sidecar_path(csv).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     if isinstance(failure, KeyboardInterrupt):
         raise RunInterrupted(f"interrupted (partial results kept in {csv})") from None

@@ -101,7 +101,7 @@ def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
             _real("hip_deviation", O, "m")]
     if scenario.legs == 1:
         out += [_real("ankle_Fx", O, "N"), _real("ankle_Fz", O, "N"), _real("cop_x", O, "m"),
-                _real("friction_demand", O, "1")]
+                _real("cop_margin", O, "m"), _real("friction_demand", O, "1")]
     for leg in range(scenario.legs):
         p = leg_prefix(scenario, leg)
         out.append(_real(f"{p}phase", O, "1"))
@@ -253,10 +253,14 @@ class LegComponent(PythonComponent):
     SCALARS = ("hip_x", "hip_z", "hip_vx", "hip_vz", "hip_x_planned", "hip_z_planned", "F_known_x", "F_known_z",
                "stance_leg", "hip_deviation")
     """Outputs that are not per leg, in their buffer order."""
-    ANKLE_SCALARS = ("ankle_Fx", "ankle_Fz", "cop_x", "friction_demand")
+    ANKLE_SCALARS = ("ankle_Fx", "ankle_Fz", "cop_x", "cop_margin", "friction_demand")
     """The paper's stance leg (ankle pinned) only: the ankle's constraint force (N, the ground on
     the leg), the centre of pressure a flat foot would need for it (m; NaN while the foot would
-    pull, ankle_Fz <= 0) and the friction demand |Fx| / Fz (inf while it would pull)."""
+    pull, ankle_Fz <= 0), its distance inside the foot `FOOT` (m, < 0 outside) and the friction
+    demand |Fx| / Fz (inf while it would pull)."""
+    FOOT = (0.04, 0.10)
+    """m behind (heel) and ahead of (toe) the ankle: the biped's foot, for the stance leg's
+    centre-of-pressure margin (the paper's leg has no foot dimensions)."""
 
     def _observed_names(self) -> dict[str, int]:
         """Per-leg variable name (without the leg prefix) -> position in an observation row."""
@@ -330,8 +334,10 @@ class LegComponent(PythonComponent):
         ankle_x = self._observed[0, ANKLE]
         tau_ankle = self._tau_m[0, 2]
         self._ankle[0], self._ankle[1] = fx, fz
-        self._ankle[2] = ankle_x + tau_ankle / fz if fz > 0 else np.nan
-        self._ankle[3] = abs(fx) / fz if fz > 0 else np.inf
+        cop = ankle_x + tau_ankle / fz if fz > 0 else np.nan
+        heel, toe = self.FOOT
+        self._ankle[2], self._ankle[3] = cop, min(cop - (ankle_x - heel), ankle_x + toe - cop)
+        self._ankle[4] = abs(fx) / fz if fz > 0 else np.inf
 
     def step(self, time: float, step_size: float) -> None:
         v = self.values
@@ -482,9 +488,12 @@ def build(s: Scenario, base: Path | None = None) -> Built:
 def default_outputs(s: Scenario) -> tuple[str, ...]:
     """Figures 5-10: joint angles (actual, planned), joint torques (asked, delivered by the
     muscles), muscle torques T1..T5, force references and forces, cable references and
-    positions, voltages, currents, slack flags, stretch, hip (actual, planned), external force."""
-    out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.F_ext_x", "leg.F_ext_z",
-           "leg.stance_leg"]
+    positions, voltages, currents, slack flags, stretch, hip (actual, planned, distance),
+    external force; the stance leg's ankle force and centre of pressure."""
+    out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.hip_deviation",
+           "leg.F_ext_x", "leg.F_ext_z", "leg.stance_leg"]
+    if s.legs == 1:
+        out += ["leg.ankle_Fx", "leg.ankle_Fz", "leg.cop_x"]
     for j in range(s.legs):
         p = leg_prefix(s, j)
         out.append(f"leg.{p}phase")
