@@ -6,9 +6,9 @@ model MotorDrive
   parameter Real Kp(unit = "V/m", min = 0, max = 1e7) = 5e4 "Proportional gain (paper's 50, read as V/mm)";
   parameter Real Kd(unit = "V.s/m", min = 0, max = 1e5) = 1e3 "Derivative gain (paper's 1, read as V/(mm/s))";
   parameter Real V_max(unit = "V", min = 0, max = 1000) = 24 "Supply voltage: the applied voltage saturates at +-V_max";
-  parameter Real I_peak(unit = "A", min = 1e-3, max = 1000) = 15 "Amplifier peak current limit (maxon ESCON 50/5, 409510: 15 A for < 20 s)";
-  parameter Real I_cont(unit = "A", min = 1e-3, max = 1000) = 5 "Amplifier continuous current limit (ESCON 50/5: 5 A; motor nominal 5.77 A)";
-  parameter Real t_peak(unit = "s", min = 1e-3, max = 1e5) = 20 "Time at I_peak from rest until the limit falls to I_cont (i^2 t budget (I_peak^2 - I_cont^2) t_peak)";
+  parameter Real I_peak(unit = "A", min = 1e-3, max = 1000) = 30 "Amplifier peak current limit (maxon ESCON 70/10, 422969: 30 A for < 4 s)";
+  parameter Real I_cont(unit = "A", min = 1e-3, max = 1000) = 5.77 "Continuous current limit: the RE 40's nominal current (the ESCON 70/10 gives 10 A; set to the motor's rating)";
+  parameter Real t_peak(unit = "s", min = 1e-3, max = 1e5) = 4 "Time at I_peak from rest until the limit falls to I_cont (i^2 t budget (I_peak^2 - I_cont^2) t_peak; ESCON 70/10: 4 s)";
   parameter Real K_current(unit = "V/A", min = 0, max = 1000) = 1.35 "Current limiter gain: at the limit the current settles with time constant L / (R + K_current) = 50 us";
   parameter Real x_start(unit = "m", min = -1, max = 1) = 0 "Cable take-up at t = 0 (sets the motor angle through an initial equation)";
   input Real x_ref(unit = "m") "Cable take-up reference";

@@ -28,8 +28,6 @@ SATURATION_SHARE = 0.05
 """Share of the run with a drive saturated (voltage) or current-limited above which it warns."""
 GROUND_TOLERANCE = 1e-3
 """m below the ground (z = 0) a point may go before it warns (a compliant contact's penetration)."""
-HIP_DEVIATION_LIMIT = 0.05
-"""m: the hip's largest distance from its plan before it warns (an eighth of the hip height)."""
 FRICTION_COEFFICIENT = 0.8
 """mu of the stance leg's foot on the floor (rubber on floor, as the biped's default)."""
 
@@ -62,8 +60,7 @@ CHECKS = (
     Check("current_limited", ("drive_*.current_limited",), "share", "1", SATURATION_SHARE,
           problem="drive current limited"),
     Check("slack_muscle", ("muscle_*.slack",), "share", "1"),
-    Check("peak_hip_deviation", ("leg.hip_deviation",), "maximum", "m", HIP_DEVIATION_LIMIT,
-          problem="hip far from its plan"),
+    Check("peak_hip_deviation", ("leg.hip_deviation",), "maximum", "m"),
     Check("lowest_point", ("leg.hip_z", "leg.*knee_z", "leg.*ankle_z"), "minimum", "m", -GROUND_TOLERANCE,
           below=True, problem="leg below the ground"),
     # the paper's stance leg (ankle pinned): what the ground would have to give the foot

@@ -11,8 +11,8 @@ columns were not recorded is NaN.
 - ``energy_J``: sum over motors of the integral of max(V*i, 0) dt (trapezoidal rule), J:
   electrical energy drawn, none given back.
 - ``slack_time_s``: time during which any ``muscle_*.slack`` is 1, s.
-- ``saturation_time_s``: time during which any drive voltage is saturated, |V| = V_max or
-  V != V_demand (relative tolerance 1e-9), s.
+- ``saturation_time_s``: time during which any drive is saturated, |V| = V_max or
+  V != V_demand (relative tolerance 1e-9: the supply or the current limiter cut the demand), s.
 """
 
 from __future__ import annotations

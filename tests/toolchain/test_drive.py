@@ -26,7 +26,7 @@ def test_current_stays_within_the_peak_limit_in_a_blocked_rotor_step(fmu_dir, V_
     stall = V_max / p["motor.R"]
     assert free[-1, 1] == pytest.approx(stall, rel=0.01)
     i, limit = limited[:, 1], limited[:, 2]
-    assert np.all(limit == p["I_peak"])  # 0.2 s: far from the 20 s peak time
+    assert np.all(limit == p["I_peak"])  # 0.2 s: far from the 4 s peak time
     assert np.max(np.abs(i)) <= p["I_peak"] + MARGIN
     tau = p["motor.L"] / (p["motor.R"] + p["K_current"])
     settled = limited[:, 0] >= 1e-3
@@ -49,7 +49,7 @@ def test_continuous_limit_takes_over_after_the_peak_time(fmu_dir):
     after = t >= t_peak + 10 * ramp
     assert np.all(np.abs(limit[after] - Ic) <= 1e-3 * Ic)
     # A falling limit is followed with the limiter's lag L / (R + K_current): the current may
-    # exceed it by at most the limit's rate of fall times that lag (25 mA here, 2.5 mA at 20 s).
+    # exceed it by at most the limit's rate of fall times that lag (60 mA here).
     lag = p["motor.L"] / (p["motor.R"] + p["K_current"])
     fall = np.max(-np.diff(limit)) / h
     assert np.all(np.abs(i) <= Ip + MARGIN) and np.all(np.abs(i) <= limit + 1.1 * fall * lag + MARGIN)

@@ -105,14 +105,13 @@ def test_motor_drive_tracks_a_position_step_under_load(fmu_dir):
     error = p["motor.R"] * current / p["Kp"]
     assert result[-1, 2] == pytest.approx(current, rel=1e-4)
     assert result[-1, 1] == pytest.approx(1e-3 - error, rel=1e-5)
-    # The step saturates the supply at first (the current limit set out of the way); with the
-    # amplifier's limits the current limiter takes over from the supply within 10 us.
-    unlimited = {"I_peak": 1000.0, "I_cont": 1000.0}
-    flags = ["V", "V_demand", "voltage_saturated", "current_limited"]
-    start = simulate(fmu, flags, 1e-5, 5, start=unlimited, inputs={"x_ref": 1e-3, "f_load": load})
-    assert start[1, 2] > p["V_max"] and start[1, 1] == p["V_max"] and list(start[1, 3:]) == [1.0, 0.0]
-    limited = simulate(fmu, flags, 1e-5, 5, inputs={"x_ref": 1e-3, "f_load": load})
-    assert limited[1, 1] < p["V_max"] and list(limited[1, 3:]) == [0.0, 1.0]
+    # The step saturates the supply at first; as the current nears the amplifier's peak limit
+    # (within 0.3 ms) the current limiter takes over from the supply.
+    flags = ["V", "V_demand", "voltage_saturated", "current_limited", "i"]
+    start = simulate(fmu, flags, 1e-5, 30, inputs={"x_ref": 1e-3, "f_load": load})
+    assert start[1, 2] > p["V_max"] and start[1, 1] == p["V_max"] and list(start[1, 3:5]) == [1.0, 0.0]
+    assert start[-1, 1] < p["V_max"] and list(start[-1, 3:5]) == [0.0, 1.0]
+    assert np.max(np.abs(start[:, 5])) <= p["I_peak"] + 1e-6
 
 
 def test_direct_feedthrough_outputs_follow_their_inputs_without_a_step(fmu_dir, fmi_version):
