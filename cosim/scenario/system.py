@@ -499,6 +499,7 @@ def build(s: Scenario, base: Path | None = None) -> Built:
             known = [n for n, v in names[comp].variables.items() if v.causality is not Causality.LOCAL or comp == "leg"]
             raise ModelError(("outputs", i), f"'{ref}': component '{comp}' has no variable '{var}' "
                              f"(it has: {', '.join(known)})")
+    defaults = {name: v.start for name, v in probe.variables.items()}
     return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults))
 
 

@@ -60,7 +60,7 @@ def test_coarse_step_and_disabled_drives_warn_and_still_run(tmp_path, capsys):
         "settles with a time constant of 17.6 ms, and a step above 1/4 of it (4.4 ms) misrepresents the coupling"]
     csv = tmp_path / "r.csv"
     assert main(["run", str(path), "-o", str(csv), "-q"]) == 0
-    assert capsys.readouterr().err.count("cosim run: warning: ") == 3
+    assert capsys.readouterr().err.count(f"cosim run: warning: {path}:") == 3  # and the run's health warnings
     sidecar = json.loads(csv.with_name("r.csv.json").read_text())
     assert sidecar["status"] == "completed"
     assert [w.split(": ", 2)[1] for w in sidecar["warnings"]] == ["motor.V_max", "gains.e2.Kp", "simulation.step"]
