@@ -142,10 +142,12 @@ def _export(args: argparse.Namespace) -> int:
     from cosim.scenario.loader import load_built
 
     scenario, built, _ = load_built(args.scenario)
-    if not isinstance(scenario, systems.SystemScenario):
-        raise UserError(f"{args.scenario}: a leg scenario cannot be exported yet (its leg component is Python, "
-                        "not an FMU); system scenarios can")
-    print(systems.export(scenario, built, args.output))
+    if isinstance(scenario, systems.SystemScenario):
+        print(systems.export(scenario, built, args.output))
+    else:
+        from cosim.scenario.export import leg_package
+
+        print(leg_package(scenario, built, args.output))
     return 0
 
 
@@ -227,8 +229,9 @@ def _parser() -> argparse.ArgumentParser:
     validate.add_argument("scenario", type=Path, help="scenario YAML file")
     validate.set_defaults(handler=_validate)
 
-    export = commands.add_parser("export", help="write a system scenario as an SSP package (SystemStructure.ssd + FMUs)")
-    export.add_argument("scenario", type=Path, help="system scenario YAML file (or .ssp)")
+    export = commands.add_parser("export", help="write a scenario as an SSP package (SystemStructure.ssd + FMUs; "
+                                 "a leg scenario's leg becomes an FMU of its own)")
+    export.add_argument("scenario", type=Path, help="scenario YAML file (leg or system)")
     export.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
     export.set_defaults(handler=_export)
 

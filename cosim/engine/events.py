@@ -122,6 +122,15 @@ class EventSchedule:
         if self._ramps:
             self._advance_ramps(step, time)
 
+    def position(self) -> tuple:
+        """Where the schedule stands (the events applied, the ramps running), for `rewind`."""
+        return self._next, tuple(self._ramps)
+
+    def rewind(self, position: tuple) -> None:
+        """Go back to a `position` (when a component that applies its own events is restored)."""
+        self._next, ramps = position
+        self._ramps = list(ramps)
+
     def _start_ramp(self, event: Ramp, target: _Target) -> None:
         if event.start_value is None:
             target.component.get(target.handle, target.value)

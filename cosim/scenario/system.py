@@ -203,6 +203,8 @@ class LegComponent(PythonComponent):
     def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], name: str = "leg") -> None:
         self.scenario = scenario
         super().__init__(name, variables=leg_variables(scenario))
+        self.muscle_defaults = dict(muscle_defaults)
+        """The Muscle model's parameter values the controller's muscle law starts from."""
         self.params, self.gait, self.control = leg_models(scenario, muscle_defaults)
         self._M = moment_arms(self.params.r)
         legs = scenario.legs

@@ -169,19 +169,25 @@ def from_ssp(package: Path) -> SystemScenario:
     return SystemScenario(name=name, system=SystemSpec(ssp=str(package.resolve())), simulation=simulation)
 
 
+def connectors(component) -> list[ssp.Connector]:
+    """A component's inputs, outputs and parameters as SSP connectors."""
+    return [ssp.Connector(v.name, v.causality.value) for v in component.variables.values()
+            if v.causality in (Causality.INPUT, Causality.OUTPUT, Causality.PARAMETER)]
+
+
+def connection_pairs(system: System) -> list[tuple[str, str]]:
+    """The system's connections as ("a.y", "b.u") pairs."""
+    names = [c.name for c in system.components]
+    return [(f"{names[l.source_component]}.{l.source_variable}", f"{names[l.target_component]}.{l.target_variable}")
+            for l in system.links]
+
+
 def export(s: SystemScenario, built: BuiltSystem, path: Path) -> Path:
     """The system of `s` as an SSP package: its FMUs, connectors (every input, output and
     parameter), connections, start values and the run's span as DefaultExperiment."""
-    components = {}
-    for component in built.system.components:
-        connectors = [ssp.Connector(v.name, v.causality.value) for v in component.variables.values()
-                      if v.causality in (Causality.INPUT, Causality.OUTPUT, Causality.PARAMETER)]
-        components[component.name] = (built.fmu_files[component.name], connectors)
-    connections = [(f"{built.system.components[l.source_component].name}.{l.source_variable}",
-                    f"{built.system.components[l.target_component].name}.{l.target_variable}")
-                   for l in built.system.links]
+    components = {c.name: (built.fmu_files[c.name], connectors(c)) for c in built.system.components}
     parameters = {f"{c.name}.{k}": v for c in built.system.components for k, v in c.start_values.items()}
-    return ssp.write(path, s.name, components, connections, parameters,
+    return ssp.write(path, s.name, components, connection_pairs(built.system), parameters,
                      (s.simulation.start_time, s.simulation.stop_time))
 
 

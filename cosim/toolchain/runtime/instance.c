@@ -531,7 +531,10 @@ static Status solve_consistent(Instance *inst, int initializing, const char *cal
 }
 
 Status instance_exit_initialization(Instance *inst) {
-    Status status = solve_consistent(inst, 1, "initialization");
+    /* Not solved again if nothing changed since the last get: a master that read outputs in
+     * Initialization Mode keeps seeing those values (a new Newton solve from that solution
+     * could move them by an ulp). */
+    Status status = inst->state.stale ? solve_consistent(inst, 1, "initialization") : STATUS_OK;
     if (status == STATUS_OK) inst->state.phase = PHASE_STEPPING;
     return status;
 }

@@ -1,0 +1,77 @@
+"""A leg scenario leaves cosim as a standard SSP package (the leg an FMU of its own): cosim
+runs the package as it runs the scenario, libcosim runs it too, and the leg FMU is valid."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from fmpy.validation import validate_fmu
+
+from cosim.cli import main
+from cosim.scenario import ssp
+
+from .test_run import SCENARIOS
+
+OUTPUTS = ["leg.hip_x", "leg.hip_z", "leg.q_hip", "leg.q_knee", "leg.q_ankle", "muscle_e2.f", "muscle_e5.f",
+           "drive_e2.i", "drive_e5.x"]
+
+
+def scenario(tmp_path, extra=""):
+    """stance_push over 0.5 s (the push at 0.3 s), recording OUTPUTS."""
+    text = (SCENARIOS / "stance_push.yaml").read_text().replace("stop_time: 1.0", f"stop_time: 0.5{extra}")
+    path = tmp_path / "stance_push.yaml"
+    path.write_text(text + f"outputs: [{', '.join(OUTPUTS)}]\n")
+    return path
+
+
+def export(path, tmp_path):
+    package = tmp_path / "stance_push.ssp"
+    assert main(["export", str(path), "-o", str(package)]) == 0
+    return package
+
+
+@pytest.mark.slow
+def test_cosim_runs_the_exported_package_bit_for_bit_as_the_scenario(tmp_path):
+    path = scenario(tmp_path)
+    package = export(path, tmp_path)
+    (tmp_path / "package.yaml").write_text(
+        "name: package\nsystem: {ssp: stance_push.ssp}\nsimulation: {step: 0.001, stop_time: 0.5}\n"
+        f"outputs: [{', '.join(OUTPUTS)}]\n")
+    assert main(["run", str(path), "-o", str(tmp_path / "scenario.csv"), "-q"]) == 0
+    assert main(["run", str(tmp_path / "package.yaml"), "-o", str(tmp_path / "package.csv"), "-q"]) == 0
+    assert pd.read_csv(tmp_path / "scenario.csv")["muscle_e2.f"].max() > 100  # the push was felt
+    assert (tmp_path / "package.csv").read_bytes() == (tmp_path / "scenario.csv").read_bytes()
+    leg_fmu = ssp.unpacked(package) / "resources" / "CosimLeg.fmu"
+    assert validate_fmu(str(leg_fmu)) == []
+
+
+@pytest.mark.slow
+def test_libcosim_runs_the_exported_package_as_cosim_with_held_inputs(tmp_path):
+    """Within 1e-7 of each signal's range (measured: the hip 7e-10, the joint angles up to
+    1.3e-9, muscle forces and drive currents up to 3e-8). The two agree bit for bit over the
+    first 8 ms; then libcosim's communication points, counted in nanoseconds (k * 1e6 / 1e9 s,
+    one ulp from cosim's k * 0.001 s), make the FMUs' substeps differ in the last bit, and the
+    push and the saturating drives amplify that."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    path = scenario(tmp_path, "\n  extrapolation: 0")
+    package = export(path, tmp_path)
+    assert main(["run", str(path), "-o", str(tmp_path / "cosim.csv"), "-q"]) == 0
+    ours = pd.read_csv(tmp_path / "cosim.csv", comment="#")
+    execution = CosimExecution.from_ssp_file(str(package), step_size=1_000_000)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    index = {s.name.decode(): s.index for s in execution.slave_infos()}
+    refs = {n: {v.name.decode(): v.reference for v in execution.slave_variables(i)} for n, i in index.items()}
+    rows = []
+    for _ in range(len(ours) - 1):
+        assert execution.step()
+        rows.append([observer.last_real_values(index[c], [refs[c][v]])[0]
+                     for c, v in (name.split(".", 1) for name in OUTPUTS)])
+    theirs = np.array(rows)
+    for j, name in enumerate(OUTPUTS):
+        reference = ours[name].to_numpy()[1:]
+        error = np.max(np.abs(theirs[:, j] - reference)) / np.ptp(reference)
+        assert error <= 1e-7, (name, error)
