@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
 from cosim import __version__
-from cosim.errors import UserError
+from cosim.errors import Terminated, UserError
 
 DEFAULT_MODELICA = Path("modelica")
 DEFAULT_FMUS = Path("fmus")
@@ -55,11 +56,12 @@ def _info(args: argparse.Namespace) -> int:
 def _run_monolithic(args: argparse.Namespace) -> int:
     from cosim.scenario import monolithic
     from cosim.scenario.loader import load_built
-    from cosim.scenario.run import default_output
+    from cosim.scenario.run import check_output, default_output, output_folder, run_inputs
 
-    scenario, _, _ = load_built(args.scenario)
+    scenario, built, _ = load_built(args.scenario)
     output = args.output or default_output(scenario.name + "_monolithic")
-    output.parent.mkdir(parents=True, exist_ok=True)
+    check_output(output, run_inputs(args.scenario, built))
+    output_folder(output)
     times = monolithic.grid(scenario, scenario.simulation.step)
     table = monolithic.simulate(scenario, times)
     table.to_csv(output, index=False)
@@ -67,17 +69,31 @@ def _run_monolithic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _warner(args: argparse.Namespace):
+    """Prints one warning line on stderr: 'cosim <command>: warning: ...'."""
+    return lambda message: print(f"cosim {args.command}: warning: {message}", file=sys.stderr)
+
+
+STRICT_EXIT = 3
+"""`cosim run --strict`: the run completed with run-health warnings."""
+
+
 def _run(args: argparse.Namespace) -> int:
+    from cosim.scenario.health import report
     from cosim.scenario.run import run_file, sidecar_path
 
     if args.monolithic:
         return _run_monolithic(args)
     meta = run_file(args.scenario, args.output, progress=False if args.quiet else None,
-                    one_thread=args.one_thread)
+                    one_thread=args.one_thread, warn=_warner(args))
     print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
           f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
     print(f"{sidecar_path(Path(meta['csv']))}")
-    return 0
+    summary, warnings = report(meta["health"])
+    print("\n".join(summary))
+    for line in warnings:
+        print(f"cosim run: {line}", file=sys.stderr)
+    return STRICT_EXIT if args.strict and warnings else 0
 
 
 def _convergence(args: argparse.Namespace) -> int:
@@ -113,9 +129,25 @@ def _validate(args: argparse.Namespace) -> int:
     from cosim.scenario.loader import load_built
 
     scenario, built, _ = load_built(args.scenario)
-    print(f"{args.scenario}: ok ({scenario.leg}, {len(built.system.components)} components, "
+    for warning in built.warnings:
+        _warner(args)(warning)
+    print(f"{args.scenario}: ok ({getattr(scenario, 'leg', 'system')}, {len(built.system.components)} components, "
           f"{len(built.system.links)} connections, {len(built.events)} events, "
           f"{len(built.outputs)} outputs)")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from cosim.scenario import systems
+    from cosim.scenario.loader import load_built
+
+    scenario, built, _ = load_built(args.scenario)
+    if isinstance(scenario, systems.SystemScenario):
+        print(systems.export(scenario, built, args.output))
+    else:
+        from cosim.scenario.export import leg_package
+
+        print(leg_package(scenario, built, args.output))
     return 0
 
 
@@ -147,6 +179,13 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0 if result.ok else 1
 
 
+def _output_path(text: str) -> Path:
+    """An -o value: a non-empty path (an empty one would silently mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path")
+    return Path(text)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -163,7 +202,7 @@ def _parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="run a scenario: CSV of the outputs + <csv>.json sidecar")
     run.add_argument("scenario", type=Path, help="scenario YAML file")
-    run.add_argument("-o", "--output", type=Path, default=None,
+    run.add_argument("-o", "--output", type=_output_path, default=None,
                      help="results CSV (default: out/<scenario name>.csv)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.add_argument("--monolithic", action="store_true",
@@ -171,6 +210,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--one-thread", action="store_true",
                      help="step the FMUs on the calling thread only (no worker thread: for a machine whose "
                           "other cores are busy; the results are bit-identical)")
+    run.add_argument("--strict", action="store_true",
+                     help=f"exit with code {STRICT_EXIT} when the run completed with run-health warnings")
     run.set_defaults(handler=_run)
 
     convergence = commands.add_parser("convergence", help="co-simulation error against the monolithic reference, per step and algorithm")
@@ -187,6 +228,12 @@ def _parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check a scenario (and its FMU names) without running it")
     validate.add_argument("scenario", type=Path, help="scenario YAML file")
     validate.set_defaults(handler=_validate)
+
+    export = commands.add_parser("export", help="write a scenario as an SSP package (SystemStructure.ssd + FMUs; "
+                                 "a leg scenario's leg becomes an FMU of its own)")
+    export.add_argument("scenario", type=Path, help="scenario YAML file (leg or system)")
+    export.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
+    export.set_defaults(handler=_export)
 
     plot = commands.add_parser("plot", help="PNG figures (paper figs. 5-10, hip path, stick figure) of a results CSV")
     plot.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
@@ -214,7 +261,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sweep = commands.add_parser("sweep", help="run a parameter sweep of a scenario on Dask: runs/<id>.csv + summary.csv")
     sweep.add_argument("sweep", type=Path, help="sweep YAML file")
-    sweep.add_argument("-o", "--output", type=Path, default=None,
+    sweep.add_argument("-o", "--output", type=_output_path, default=None,
                        help="output folder (default: the file's output:, else out/sweeps/<name>)")
     sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="Dask scheduler, e.g. tcp://host:8786 (default: scheduler: key, else a local 2-worker cluster)")
@@ -223,9 +270,16 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):
+    raise Terminated("SIGTERM")
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 ok, 1 a compare out of band or a failed sweep run, 2 a user mistake,
+    130 interrupted (Ctrl-C), 143 terminated (SIGTERM); SIGTERM stops like Ctrl-C."""
     parser = _parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.handler(args)
     except UserError as error:
@@ -233,8 +287,11 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"cosim {args.command}: error: {error}", file=sys.stderr)
         return error.exit_code
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         if args.debug:
             raise
-        print(f"cosim {args.command}: interrupted", file=sys.stderr)
-        return 130
+        terminated = isinstance(error, Terminated)
+        print(f"cosim {args.command}: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+        return 143 if terminated else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -16,20 +16,16 @@ The external force inputs leg.F_ext_x / F_ext_z are driven by engine events only
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 import cosim
 from cosim.engine import (
-    Adaptive,
     ConnectionCheckError,
     Connection,
     FmuComponent,
-    GaussSeidel,
-    Iteration,
-    Jacobi,
     PythonComponent,
     Ramp,
     SetValue,
@@ -46,15 +42,19 @@ from cosim.leg import (
     GaitParameters,
     LegParameters,
     MuscleParameters,
+    Phase,
     Simulator,
     UnreachableError,
+    base_reaction,
     moment_arms,
 )
 from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TORQUE_ERROR, V_REF, X_REF
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
+from .numerics import numerical_warnings
 from .schema import GAIN_SI, Scenario
+from .systems import engine_algorithm
 
 REPO = Path(cosim.__file__).resolve().parents[1]
 SIDES = ("left", "right")
@@ -95,7 +95,11 @@ def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
            _real("F_known_x", O, "N"), _real("F_known_z", O, "N")]
     for name in ("hip_x", "hip_z", "hip_x_planned", "hip_z_planned"):
         out.append(_real(name, O, "m"))
-    out += [_real("hip_vx", O, "m/s"), _real("hip_vz", O, "m/s"), _real("stance_leg", O, "1")]
+    out += [_real("hip_vx", O, "m/s"), _real("hip_vz", O, "m/s"), _real("stance_leg", O, "1"),
+            _real("hip_deviation", O, "m")]
+    if scenario.legs == 1:
+        out += [_real("ankle_Fx", O, "N"), _real("ankle_Fz", O, "N"), _real("cop_x", O, "m"),
+                _real("cop_margin", O, "m"), _real("friction_demand", O, "1")]
     for leg in range(scenario.legs):
         p = leg_prefix(scenario, leg)
         out.append(_real(f"{p}phase", O, "1"))
@@ -199,6 +203,8 @@ class LegComponent(PythonComponent):
     def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], name: str = "leg") -> None:
         self.scenario = scenario
         super().__init__(name, variables=leg_variables(scenario))
+        self.muscle_defaults = dict(muscle_defaults)
+        """The Muscle model's parameter values the controller's muscle law starts from."""
         self.params, self.gait, self.control = leg_models(scenario, muscle_defaults)
         self._M = moment_arms(self.params.r)
         legs = scenario.legs
@@ -210,12 +216,15 @@ class LegComponent(PythonComponent):
                                 for j in range(legs)], dtype=np.intp).reshape(legs, -1)
         # Every output is computed into one buffer (views below) and copied by one put.
         rows = legs * (OBSERVED + COMMAND + 3)
-        self._buffer = np.zeros(rows + len(self.SCALARS))
+        self._scalars = self.SCALARS + (self.ANKLE_SCALARS if legs == 1 else ())
+        self._buffer = np.zeros(rows + len(self._scalars))
         b = self._buffer
         self._observed = b[: legs * OBSERVED].reshape(legs, OBSERVED)
         self._commands = b[legs * OBSERVED: legs * (OBSERVED + COMMAND)].reshape(legs, COMMAND)
         self._tau_m = b[legs * (OBSERVED + COMMAND): rows].reshape(legs, 3)
         self._hip, self._hip_plan, self._F_known = b[rows: rows + 4], b[rows + 4: rows + 6], b[rows + 6: rows + 8]
+        self._stance_leg, self._hip_deviation = b[rows + 8: rows + 9], b[rows + 9: rows + 10]
+        self._ankle = b[rows + 10:]
         to, source = [], []
         for j in range(legs):
             p = leg_prefix(scenario, j)
@@ -226,7 +235,7 @@ class LegComponent(PythonComponent):
                 for name, position in names.items():
                     to.append(ix(f"{p}{name}"))
                     source.append(offset + position)
-        for i, name in enumerate(self.SCALARS):
+        for i, name in enumerate(self._scalars):
             to.append(ix(name))
             source.append(rows + i)
         self._to, self._from = np.array(to, dtype=np.intp), np.array(source, dtype=np.intp)
@@ -242,8 +251,16 @@ class LegComponent(PythonComponent):
     """No output depends directly on an input: the outputs are published after each step."""
 
     SCALARS = ("hip_x", "hip_z", "hip_vx", "hip_vz", "hip_x_planned", "hip_z_planned", "F_known_x", "F_known_z",
-               "stance_leg")
+               "stance_leg", "hip_deviation")
     """Outputs that are not per leg, in their buffer order."""
+    ANKLE_SCALARS = ("ankle_Fx", "ankle_Fz", "cop_x", "cop_margin", "friction_demand")
+    """The paper's stance leg (ankle pinned) only: the ankle's constraint force (N, the ground on
+    the leg), the centre of pressure a flat foot would need for it (m; NaN while the foot would
+    pull, ankle_Fz <= 0), its distance inside the foot `FOOT` (m, < 0 outside) and the friction
+    demand |Fx| / Fz (inf while it would pull)."""
+    FOOT = (0.04, 0.10)
+    """m behind (heel) and ahead of (toe) the ankle: the biped's foot, for the stance leg's
+    centre-of-pressure margin (the paper's leg has no foot dimensions)."""
 
     def _observed_names(self) -> dict[str, int]:
         """Per-leg variable name (without the leg prefix) -> position in an observation row."""
@@ -299,8 +316,28 @@ class LegComponent(PythonComponent):
         np.dot(self._forces, self._MT, out=self._tau_m)
         self._hip_plan[:] = planned_hip_position(self.gait, t)
         self._F_known[:] = known
-        self._buffer[-1] = sim.stance
+        self._stance_leg[0] = sim.stance
+        self._hip_deviation[0] = np.hypot(hip[0] - self._hip_plan[0], hip[1] - self._hip_plan[1])
+        if self.scenario.legs == 1:
+            self._ankle_reaction()
         self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
+
+    def _ankle_reaction(self) -> None:
+        """The pinned ankle's constraint force (`leg.base_reaction`, the chain's accelerations
+        from the muscle forces and the external force held over the step just taken) and the
+        centre of pressure x_ankle + tau_ankle / Fz of a massless flat foot on the ground
+        carrying it: its moment balance about the ankle, which is on the ground (z = 0)."""
+        sim, F = self.simulator, (self.values[self._F[0]], self.values[self._F[1]])
+        stance = sim.chains[Phase.STANCE]
+        rates = sim.derivative(sim.y, self._forces, F)
+        fx, fz = base_reaction(stance, sim.y[0:2], sim.y[2:4], rates[2:4], F)
+        ankle_x = self._observed[0, ANKLE]
+        tau_ankle = self._tau_m[0, 2]
+        self._ankle[0], self._ankle[1] = fx, fz
+        cop = ankle_x + tau_ankle / fz if fz > 0 else np.nan
+        heel, toe = self.FOOT
+        self._ankle[2], self._ankle[3] = cop, min(cop - (ankle_x - heel), ankle_x + toe - cop)
+        self._ankle[4] = abs(fx) / fz if fz > 0 else np.inf
 
     def step(self, time: float, step_size: float) -> None:
         v = self.values
@@ -340,6 +377,8 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
             path = (base / given) if not Path(given).is_absolute() else Path(given)
             if not path.exists():
                 raise ModelError(("fmus", key), f"FMU file '{path}' does not exist")
+            if not path.is_file():
+                raise ModelError(("fmus", key), f"FMU file '{path}' is a folder or a device, not an .fmu file")
             explicit[key] = path
     missing = [model for key, model in (("drive", "MotorDrive"), ("muscle", "Muscle")) if key not in explicit]
     built = {}
@@ -366,6 +405,10 @@ def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> Non
                                           f"[{low}, {high}]{unit}")
 
 
+ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
+"""An adaptive leg run also watches the hip position."""
+
+
 @dataclass
 class Built:
     system: System
@@ -373,17 +416,23 @@ class Built:
     events: list
     outputs: tuple[str, ...]
     models: Models
+    warnings: list = field(default_factory=list)
+    """(YAML key path, message) of each reason to distrust the results (`numerics`); the
+    loader turns them into 'file:line: key: message' lines."""
+    watch: tuple[str, ...] = ADAPTIVE_WATCH
+
+    @property
+    def fmu_files(self) -> dict[str, Path]:
+        return {"drive": self.models.drive, "muscle": self.models.muscle}
 
 
-def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, float]) -> dict[str, float]:
+def drive_start_values(s: Scenario, muscle: str, x0: float) -> dict[str, float]:
     """MotorDrive start values of one muscle: gains in SI, the scenario's overrides, and the
-    motor angle that puts the cable at x0 (m); ``defaults`` are the FMU's parameter values."""
+    cable's start position ``x_start`` = x0 (m)."""
     g = s.gains_of(muscle)
     values = {"Kp": g.Kp * GAIN_SI, "Kd": g.Kd * GAIN_SI}
     values.update(s.motor)
-    ratio = values.get("ratio", defaults["ratio"])
-    r_drum = values.get("r_drum", defaults["r_drum"])
-    values["motor.phi"] = x0 * ratio / r_drum
+    values["x_start"] = x0
     return values
 
 
@@ -408,17 +457,21 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     except ValueError as error:  # a leg, gait or control parameter the leg model rejects
         key = next((k for name, k in REJECTING_MODELS.items() if name in str(error)), ())
         raise ModelError(key, str(error)) from None
+    out_of_reach = leg.controller.first_unreachable(s.simulation.stop_time)
+    if out_of_reach is not None:
+        t, error = out_of_reach
+        raise ModelError(("gait",), f"{error} at t = {t:.4g} s of the plan (the run goes to "
+                         f"simulation.stop_time {s.simulation.stop_time:g} s)")
     x0 = leg.initial_cable_positions()
     components: list = [leg]
     connections: list[Connection] = []
-    defaults = {name: v.start for name, v in probe.variables.items()}
     for j in range(s.legs):
         p = leg_prefix(s, j)
         for k, m in enumerate(s.used_muscles):
             tag = muscle_tag(s, j, m)
             drive, muscle = f"drive_{tag}", f"muscle_{tag}"
             components.append(FmuComponent(models.drive, drive,
-                                           drive_start_values(s, m, float(x0[j, k]), defaults)))
+                                           drive_start_values(s, m, float(x0[j, k]))))
             components.append(FmuComponent(models.muscle, muscle, dict(s.muscle)))
             connections += [
                 Connection(f"leg.{p}x_ref_{m}", f"{drive}.x_ref"),
@@ -448,15 +501,19 @@ def build(s: Scenario, base: Path | None = None) -> Built:
             known = [n for n, v in names[comp].variables.items() if v.causality is not Causality.LOCAL or comp == "leg"]
             raise ModelError(("outputs", i), f"'{ref}': component '{comp}' has no variable '{var}' "
                              f"(it has: {', '.join(known)})")
-    return Built(system, leg, push_events(s), tuple(outputs), models)
+    defaults = {name: v.start for name, v in probe.variables.items()}
+    return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults))
 
 
 def default_outputs(s: Scenario) -> tuple[str, ...]:
     """Figures 5-10: joint angles (actual, planned), joint torques (asked, delivered by the
     muscles), muscle torques T1..T5, force references and forces, cable references and
-    positions, voltages, currents, slack flags, stretch, hip (actual, planned), external force."""
-    out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.F_ext_x", "leg.F_ext_z",
-           "leg.stance_leg"]
+    positions, voltages, currents, slack flags, stretch, hip (actual, planned, distance),
+    external force; the stance leg's ankle force and centre of pressure."""
+    out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.hip_deviation",
+           "leg.F_ext_x", "leg.F_ext_z", "leg.stance_leg"]
+    if s.legs == 1:
+        out += ["leg.ankle_Fx", "leg.ankle_Fz", "leg.cop_x"]
     for j in range(s.legs):
         p = leg_prefix(s, j)
         out.append(f"leg.{p}phase")
@@ -473,21 +530,6 @@ def default_outputs(s: Scenario) -> tuple[str, ...]:
     return tuple(out)
 
 
-ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
-
-
 def algorithm(s: Scenario, one_thread: bool = False):
-    """The engine algorithm of the scenario; an adaptive run also watches the hip position.
-    ``one_thread``: no second thread steps FMUs while the leg steps (a sweep's runs already
-    fill the cores)."""
-    sim = s.simulation
-    it = Iteration(sim.iterations.tolerance, sim.iterations.max_iterations) if sim.iterations else None
-    if sim.algorithm == "jacobi":
-        base = Jacobi(extrapolation_order=sim.extrapolation, iteration=it, one_thread=one_thread)
-    else:
-        base = GaussSeidel(extrapolation_order=sim.extrapolation, iteration=it)
-    if sim.adaptive is None:
-        return base
-    a = sim.adaptive
-    return Adaptive(base=base, absolute_tolerance=a.absolute_tolerance, relative_tolerance=a.relative_tolerance,
-                    max_step=a.max_step, per_unit_step=False, watch=ADAPTIVE_WATCH)
+    """The engine algorithm of the leg scenario (`systems.engine_algorithm`, watching the hip)."""
+    return engine_algorithm(s.simulation, one_thread, ADAPTIVE_WATCH)
