@@ -147,6 +147,39 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0 if result.ok else 1
 
 
+def _capacity(args: argparse.Namespace) -> int:
+    from cosim.analysis.report import summary, write_capacity
+    from cosim.scenario.analysis import load_input
+
+    data = load_input(args.input, args.posture, args.force_max, args.every)
+    output = args.output or Path("out") / f"{args.input.stem}_capacity"
+    report = write_capacity(output, data.leg, data.muscles, data.muscle_law, data.postures, data.tensions,
+                            args.budget, args.gravity, args.velocity, source=str(args.input))
+    print(summary(report).to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    for path in report.files:
+        print(path)
+    return 0
+
+
+def _stiffness(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from cosim.analysis.report import write_co_contraction
+    from cosim.scenario.analysis import load_input
+
+    data = load_input(args.input, args.posture)
+    try:
+        start, stop, num = (float(v) for v in args.pretension.split(":"))
+    except ValueError:
+        raise UserError(f"--pretension takes START:STOP:NUM in N, got {args.pretension!r}") from None
+    table, files = write_co_contraction(args.output, data.leg, data.postures[0], data.muscles, data.muscle_law,
+                                        args.K3, np.linspace(start, stop, int(num)))
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    for path in files:
+        print(path)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -220,6 +253,30 @@ def _parser() -> argparse.ArgumentParser:
                        help="Dask scheduler, e.g. tcp://host:8786 (default: scheduler: key, else a local 2-worker cluster)")
     sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(handler=_sweep)
+
+    capacity = commands.add_parser("capacity", help="end-point force polytopes (paper fig. 3) and stiffness of the "
+                                   "leg at a posture, the planned stance or every recorded time")
+    capacity.add_argument("input", type=Path, help="scenario YAML (its planned stance) or results CSV (recorded postures)")
+    capacity.add_argument("--posture", action="append", metavar="HIP,KNEE,ANKLE",
+                          help="stance posture in rad (hip + knee + ankle = pi/2) instead (repeatable)")
+    capacity.add_argument("--budget", choices=("motors", "joints"), default="motors",
+                          help="equal actuator budget of the conventional leg (default: motors)")
+    capacity.add_argument("--force-max", type=float, default=None, help="largest muscle force, N "
+                          "(default: the scenario's control.force_limit)")
+    capacity.add_argument("--gravity", action="store_true", help="shift the polygons by the gravity torques")
+    capacity.add_argument("--velocity", action="store_true", help="shift them by the velocity torques C qd")
+    capacity.add_argument("--every", type=int, default=1, help="analyse every n-th recorded or planned posture")
+    capacity.add_argument("-o", "--output", type=Path, default=None, help="folder (default: out/<stem>_capacity)")
+    capacity.set_defaults(handler=_capacity)
+
+    stiffness = commands.add_parser("stiffness", help="end-point stiffness under co-contraction: a pretension sweep "
+                                    "with linear and progressive muscle springs")
+    stiffness.add_argument("input", type=Path, help="scenario YAML or results CSV (its first posture)")
+    stiffness.add_argument("--posture", action="append", metavar="HIP,KNEE,ANKLE", help="stance posture in rad instead")
+    stiffness.add_argument("--pretension", default="0:200:21", help="START:STOP:NUM pretension of every pair, N")
+    stiffness.add_argument("--K3", type=float, default=3e7, help="progressive spring term of the second law, N/m^3")
+    stiffness.add_argument("-o", "--output", type=Path, default=Path("out/stiffness"), help="folder")
+    stiffness.set_defaults(handler=_stiffness)
     return parser
 
 

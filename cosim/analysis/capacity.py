@@ -19,7 +19,10 @@ from .polytope import Polygon, zonotope
 
 ACTUATIONS = ("muscles", "monoarticular", "conventional")
 
-BUDGETS = ("motors", "joints")
+BUDGETS = {
+    "motors": "equal installed motor capacity: tau_max = n force_max r / 2 per joint, n the muscles acting on the chain",
+    "joints": "equal joint strength: tau_max = the largest torque magnitude the muscles produce at each joint",
+}
 """Equal-budget rules for the conventional leg's joint torque limits tau_max (N m):
 - motors (default): equal installed motor capacity. Every muscle has one motor drive of
   peak cable force force_max on the pulley radius r, i.e. peak torque force_max r; the
@@ -65,14 +68,17 @@ def torque_limits(leg: StaticLeg, posture: Posture, muscles: Muscles, budget: st
 
 @dataclass(frozen=True)
 class Capacity:
-    """The force polygons (N) of each actuation at one posture, the conventional torque
-    limits (N m) and each muscle's unit force direction at the end point."""
+    """At one posture: the force polygons (N) and joint-torque polygons (N m) of each
+    actuation, the conventional torque limits (N m), and per muscle the joint torque and
+    end-point force its whole range [lower, upper] adds (its generator, N m and N)."""
 
     posture: Posture
     end_point: np.ndarray
     polygons: dict[str, Polygon]
+    torque_polygons: dict[str, Polygon]
     torque_limits: np.ndarray
-    directions: dict[str, np.ndarray]
+    torque_generators: dict[str, np.ndarray]
+    force_generators: dict[str, np.ndarray]
 
 
 def capacity(leg: StaticLeg, posture: Posture, muscles: Muscles, budget: str = "motors",
@@ -81,12 +87,22 @@ def capacity(leg: StaticLeg, posture: Posture, muscles: Muscles, budget: str = "
     shift them when asked (the same shift for every actuation)."""
     bias = leg.bias(posture, gravity, velocity) if gravity or velocity else None
     limits = torque_limits(leg, posture, muscles, budget)
+    mono = muscles.without(BIARTICULAR)
     polygons = {
         "muscles": muscle_polygon(leg, posture, muscles, bias),
-        "monoarticular": muscle_polygon(leg, posture, muscles.without(BIARTICULAR), bias),
+        "monoarticular": muscle_polygon(leg, posture, mono, bias),
         "conventional": conventional_polygon(leg, posture, limits, bias),
     }
-    A = force_map(leg, posture) @ leg.torque_arms(posture.phase, muscles.names)
-    directions = {m: A[:, i] / np.linalg.norm(A[:, i]) for i, m in enumerate(muscles.names)
-                  if np.linalg.norm(A[:, i]) > 0}
-    return Capacity(posture, leg.end_point(posture), polygons, limits, directions)
+    shift = None if bias is None else -bias
+    arms = leg.torque_arms(posture.phase, muscles.names)
+    torques = {
+        "muscles": zonotope(arms, muscles.lower, muscles.upper, shift),
+        "monoarticular": zonotope(leg.torque_arms(posture.phase, mono.names), mono.lower, mono.upper, shift),
+        "conventional": zonotope(np.eye(2), -limits, limits, shift),
+    }
+    span = arms * (muscles.upper - muscles.lower)
+    acting = [i for i in range(len(muscles.names)) if np.any(span[:, i] != 0)]
+    A = force_map(leg, posture)
+    return Capacity(posture, leg.end_point(posture), polygons, torques, limits,
+                    {muscles.names[i]: span[:, i] for i in acting},
+                    {muscles.names[i]: A @ span[:, i] for i in acting})

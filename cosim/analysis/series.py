@@ -10,7 +10,7 @@ from cosim.leg import DistributionParameters, GaitParameters, MuscleParameters, 
 from cosim.leg import MUSCLES, joint_reference, stance_target
 from cosim.leg.kinematics import full_angles
 
-from .capacity import ACTUATIONS, capacity
+from .capacity import ACTUATIONS, Capacity
 from .leg import PAIRS, Muscles, Posture, StaticLeg
 from .stiffness import end_point_stiffness
 
@@ -50,13 +50,12 @@ def planned_postures(leg: StaticLeg, gait: GaitParameters, times: np.ndarray) ->
     return out
 
 
-def capacity_table(leg: StaticLeg, postures: list[Posture], muscles: Muscles, budget: str = "motors",
-                   gravity: bool = False, velocity: bool = False) -> pd.DataFrame:
-    """One row per posture and actuation: time (s), phase, angles (rad), end point (m),
-    vertices, area (N^2), min_force, max_force (N), isotropy (1)."""
+def capacity_table(results: list[Capacity]) -> pd.DataFrame:
+    """One row per analysed posture and actuation: time (s), phase, angles (rad), end point
+    (m), vertices, area (N^2), min_force, max_force (N), isotropy (1)."""
     rows = []
-    for posture in postures:
-        result = capacity(leg, posture, muscles, budget, gravity, velocity)
+    for result in results:
+        posture = result.posture
         for actuation in ACTUATIONS:
             polygon = result.polygons[actuation]
             rows.append({
@@ -66,6 +65,20 @@ def capacity_table(leg: StaticLeg, postures: list[Posture], muscles: Muscles, bu
                 "actuation": actuation, "vertices": len(polygon.vertices), "area_N2": polygon.area,
                 "min_force_N": polygon.min_force, "max_force_N": polygon.max_force, "isotropy": polygon.isotropy,
             })
+    return pd.DataFrame(rows)
+
+
+def stiffness_table(leg: StaticLeg, postures: list[Posture], muscles: Muscles, mp: MuscleParameters,
+                    tensions: list[np.ndarray] | None = None) -> pd.DataFrame:
+    """End-point stiffness at each posture with the given muscle tensions (N), else the
+    forces holding the posture (`holding_forces`): time (s), principal stiffnesses (N/m),
+    major axis angle (rad), end-point force (N)."""
+    rows = []
+    for i, posture in enumerate(postures):
+        f = tensions[i] if tensions is not None else holding_forces(leg, posture, muscles)
+        K = end_point_stiffness(leg, posture, muscles.names, f, mp)
+        rows.append({"time": posture.time, "k_major_N_per_m": K.principal[0], "k_minor_N_per_m": K.principal[1],
+                     "major_angle_rad": K.angle, "force_x_N": K.force[0], "force_z_N": K.force[1]})
     return pd.DataFrame(rows)
 
 
