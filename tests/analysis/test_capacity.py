@@ -114,3 +114,20 @@ def test_minimum_and_maximum_force_equal_linear_programs_over_directions():
         radial = [radial_force(A, muscles.lower, muscles.upper, shift, u / np.linalg.norm(u)) for u in directions]
         assert min(radial) == pytest.approx(polygon.min_force, rel=1e-7)
         assert max(radial) == pytest.approx(polygon.max_force, rel=1e-7)
+
+
+@pytest.mark.parametrize("knee", [0.3, 0.8, 1.5])
+def test_swing_leg_with_the_biarticular_pair_is_more_isotropic_than_conventional(knee):
+    """The paper's fig. 3 set (pairs 1, 2 and the biarticular pair 3): torque-space areas
+    12 (F r)^2 against (2 tau_max)^2, tau_max = 2 F r (joints) or 3 F r (motors); under equal
+    joint strength the minimum force is the same and the muscle leg's isotropy is higher."""
+    posture = Posture(np.array([-knee / 2, knee, np.pi / 2 + knee / 2 - knee]), Phase.SWING)
+    muscles = Muscles(("e1", "f1", "e2", "f2", "e3", "f3"), 2000.0)
+    for budget, ratio in (("motors", 12 / 36), ("joints", 12 / 16)):
+        p = capacity(LEG, posture, muscles, budget=budget).polygons
+        assert len(p["muscles"].vertices) == 6
+        assert p["muscles"].area / p["conventional"].area == pytest.approx(ratio, rel=1e-12)
+        assert p["muscles"].isotropy > p["conventional"].isotropy
+    p = capacity(LEG, posture, muscles, budget="joints").polygons
+    assert p["muscles"].min_force == pytest.approx(p["conventional"].min_force, rel=1e-9)
+    assert p["muscles"].min_force == pytest.approx(2 * p["monoarticular"].min_force, rel=1e-9)
