@@ -180,6 +180,20 @@ def _stiffness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _actuations(args: argparse.Namespace) -> int:
+    from cosim.sweep import execute, load
+    from cosim.sweep.comparison import check_plan, write_comparison
+
+    plan = load(args.sweep, args.runs)
+    check_plan(plan)
+    result = execute(plan, scheduler=args.scheduler or plan.scheduler, progress=False if args.quiet else None)
+    table, files = write_comparison(result, args.output)
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    for path in files:
+        print(path)
+    return 0 if result.ok else 1
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -253,6 +267,17 @@ def _parser() -> argparse.ArgumentParser:
                        help="Dask scheduler, e.g. tcp://host:8786 (default: scheduler: key, else a local 2-worker cluster)")
     sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(handler=_sweep)
+
+    actuations = commands.add_parser("actuations", help="the actuations side by side: run a sweep over "
+                                     "'actuation' and the push force, write comparison.csv and comparison.png")
+    actuations.add_argument("sweep", type=Path, help="sweep YAML whose axes are actuation and external_forces.0.force")
+    actuations.add_argument("-o", "--output", type=Path, default=Path("out/actuations"),
+                            help="folder of comparison.csv and comparison.png")
+    actuations.add_argument("--runs", type=Path, default=None,
+                            help="folder of the sweep's runs (default: the sweep's output:, else out/sweeps/<name>)")
+    actuations.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (default: local)")
+    actuations.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    actuations.set_defaults(handler=_actuations)
 
     capacity = commands.add_parser("capacity", help="end-point force polytopes (paper fig. 3) and stiffness of the "
                                    "leg at a posture, the planned stance or every recorded time")

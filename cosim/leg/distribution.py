@@ -9,6 +9,8 @@ The other generators carry only their pretension. Methods:
   "qp":            min sum T^2 with every muscle pulling (T5 >= 0) and each muscle
                    force <= force_limit; if no torque split satisfies the bounds, the
                    bounded least-squares torque error is minimised instead.
+Without the biarticular muscles (`biarticular=False`: no T3, T5) the split is unique,
+(T_mono1, T_mono2) = tau, clipped to the force bounds by "qp" (its least-squares optimum).
 The splits are compiled kernels of `Distributor.packed`.
 """
 
@@ -32,11 +34,13 @@ METHODS = ("minimum_norm", "infinity_norm", "qp")
 @dataclass(frozen=True)
 class DistributionParameters:
     """method: one of METHODS. pretension: co-contraction force of each antagonistic pair
-    1..4 (N), the force on its slack side. force_limit: largest muscle force (N)."""
+    1..4 (N), the force on its slack side. force_limit: largest muscle force (N).
+    biarticular: False for a leg without the biarticular muscles e3, f3, e5."""
 
     method: str = "qp"
     pretension: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     force_limit: float = 2000.0
+    biarticular: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -60,8 +64,8 @@ class Distribution:
 
 # Layout of `Distributor.packed`: method code, pulley radius, pinv(A) (3x2, row-major),
 # null-space unit vector n (3), bounds lb, ub (3 each), A (2x3, row-major), the generators
-# (3, as floats) and the four pretensions.
-METHOD, RADIUS, PINV, NULL, LB, UB, ROWS, GEN, PRETENSION, _SIZE = 0, 1, 2, 8, 11, 14, 17, 23, 26, 30
+# (3, as floats), 1 if the biarticular generator is present (else 0) and the four pretensions.
+METHOD, RADIUS, PINV, NULL, LB, UB, ROWS, GEN, BIARTICULAR, PRETENSION, _SIZE = 0, 1, 2, 8, 11, 14, 17, 23, 26, 27, 31
 
 
 class Distributor:
@@ -85,7 +89,8 @@ class Distributor:
         packed[LB:UB] = [lb[g] for g in generators]
         packed[UB:ROWS] = [ub[g] for g in generators]
         packed[ROWS:GEN] = A.ravel()
-        packed[GEN:PRETENSION] = generators
+        packed[GEN:BIARTICULAR] = generators
+        packed[BIARTICULAR] = 1.0 if dp.biarticular else 0.0
         packed[PRETENSION:] = dp.pretension
         packed.flags.writeable = False
         self.packed = packed
@@ -125,11 +130,24 @@ def _minimum_norm(d: np.ndarray, t1: float, t2: float) -> Generators:
 def _torques(d: np.ndarray, t1: float, t2: float) -> Generators:
     """The phase's three generator torques (N m) for joint torques (t1, t2) (N m)."""
     method = int(d[METHOD])
+    if d[BIARTICULAR] == 0.0:
+        return _monoarticular(d, t1, t2, method == 2)
     if method == 0:
         return _minimum_norm(d, t1, t2)
     if method == 1:
         return _infinity_norm(d, t1, t2)
     return _qp(d, t1, t2)
+
+
+@kernel
+def _monoarticular(d: np.ndarray, t1: float, t2: float, bounded: bool) -> Generators:
+    """(t1, t2, 0): the first two generators are the phase's monoarticular pairs, acting on
+    one joint each (A = [[1, 0, 1], [0, 1, 1]] in both phases); clipped to their bounds
+    when `bounded`."""
+    lb, ub = d[LB:UB], d[UB:ROWS]
+    if bounded:
+        return min(max(t1, lb[0]), ub[0]), min(max(t2, lb[1]), ub[1]), 0.0
+    return t1, t2, 0.0
 
 
 @kernel

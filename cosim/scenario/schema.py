@@ -19,6 +19,11 @@ MuscleName = Literal[MUSCLES]  # type: ignore[valid-type]
 STANCE_MUSCLES = ("e2", "f2", "e4", "f4", "e5")
 """Stance default: the knee and ankle pairs and the biarticular extensor e5 (eq. 3)."""
 
+BIARTICULAR = ("e3", "f3", "e5")
+"""The muscles an `actuation: monoarticular` leg goes without."""
+
+Actuation = Literal["muscles", "monoarticular", "conventional"]
+
 PAPER_GAINS = {1: (50.0, 1.0), 2: (50.0, 1.0), 3: (50.0, 1.0), 4: (5.0, 0.1), 5: (60.0, 1.0)}
 """Per muscle number: (Kp V/mm, Kd V.s/mm). The paper gives 2, 4 and 5 (figs. 8-10);
 pairs 1 and 3 are not in the paper and get muscle 2's gains."""
@@ -133,6 +138,8 @@ class FmuPaths(_Model):
 
     drive: str | None = Field(None, description="MotorDrive .fmu file (relative to the scenario file)")
     muscle: str | None = Field(None, description="Muscle .fmu file (relative to the scenario file)")
+    joint_drive: str | None = Field(None, description="JointDrive .fmu file (relative to the scenario file), "
+                                    "for actuation: conventional")
 
 
 class Scenario(_Model):
@@ -141,6 +148,9 @@ class Scenario(_Model):
     name: str = Field(description="Scenario name; default output out/<name>.csv")
     description: str = Field("", description="Free text")
     leg: Literal["stance", "walking"] = Field("stance", description="One stance leg (the paper) or two legs walking")
+    actuation: Actuation = Field(
+        "muscles", description="muscles (mono- and biarticular, the paper), monoarticular (without e3, f3, e5) or "
+        "conventional (one JointDrive per driven joint, stance only)")
     muscles: tuple[MuscleName, ...] | None = Field(
         None, description="Muscles simulated (FMUs) per leg; None: e2,f2,e4,f4,e5 for stance, all nine for walking")
     distribution: Literal["minimum_norm", "infinity_norm", "qp"] = Field(
@@ -153,6 +163,9 @@ class Scenario(_Model):
         default_factory=dict, description="MotorDrive FMU parameter overrides, name -> value in the FMU's unit")
     muscle: dict[str, float] = Field(
         default_factory=dict, description="Muscle FMU parameter overrides, name -> value in the FMU's unit")
+    joint_drive: dict[str, float] = Field(
+        default_factory=dict, description="JointDrive FMU parameter overrides (conventional actuation), name -> value; "
+        "`motor:` overrides reach its inner drive as drive.<name>")
     leg_parameters: LegSettings = Field(default_factory=LegSettings, description="Leg geometry and masses")
     gait: GaitSettings = Field(default_factory=GaitSettings, description="Planned gait")
     control: ControlSettings = Field(default_factory=ControlSettings, description="Leg controller")
@@ -169,8 +182,12 @@ class Scenario(_Model):
 
     @property
     def used_muscles(self) -> tuple[str, ...]:
+        if self.actuation == "conventional":
+            return ()
         chosen = self.muscles if self.muscles is not None else (
             STANCE_MUSCLES if self.leg == "stance" else MUSCLES)
+        if self.actuation == "monoarticular":
+            chosen = tuple(m for m in chosen if m not in BIARTICULAR)
         return tuple(m for m in MUSCLES if m in chosen)
 
     def gains_of(self, muscle: str) -> Gains:
@@ -207,6 +224,14 @@ def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
         if push.end is not None and not push.end > push.start + push.ramp:
             errors.append((("external_forces", i, "end"),
                            f"{push.end} s must be after start + ramp = {push.start + push.ramp} s"))
+    if s.actuation == "conventional" and s.leg != "stance":
+        errors.append((("actuation",), "conventional: one joint drive per driven joint is for leg: stance only"))
+    if s.actuation != "muscles" and s.muscles is not None:
+        dropped = [m for m in s.muscles if m not in s.used_muscles]
+        if dropped:
+            errors.append((("muscles",), f"{', '.join(dropped)}: not part of actuation {s.actuation}"))
+    if s.joint_drive and s.actuation != "conventional":
+        errors.append((("joint_drive",), f"joint drives exist only for actuation: conventional (this is {s.actuation})"))
     for muscle in s.gains:
         if muscle not in s.used_muscles:
             errors.append((("gains", muscle), f"muscle '{muscle}' is not simulated (muscles: {', '.join(s.used_muscles)})"))

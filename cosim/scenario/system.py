@@ -50,6 +50,7 @@ from cosim.leg import (
     UnreachableError,
     moment_arms,
 )
+from cosim.leg.kinematics import JOINTS, Phase
 from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TORQUE_ERROR, V_REF, X_REF
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
@@ -84,6 +85,14 @@ def muscle_tag(scenario: Scenario, leg: int, muscle: str) -> str:
     return f"{leg_prefix(scenario, leg)}{muscle}"
 
 
+def driven_joints(scenario: Scenario) -> tuple[str, ...]:
+    """The joints with a JointDrive of their own (actuation: conventional): the stance
+    chain's (ankle, knee); none for muscle actuations."""
+    if scenario.actuation != "conventional":
+        return ()
+    return tuple(JOINT_NAMES[j] for j in JOINTS[Phase.STANCE])
+
+
 def _real(name, causality, unit, start=None):
     return Variable(name, causality, unit=unit, start=start)
 
@@ -111,6 +120,9 @@ def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
         for m in scenario.used_muscles:
             out += [_real(f"{p}f_{m}", I, "N"), _real(f"{p}x_ref_{m}", O, "m"), _real(f"{p}v_ref_{m}", O, "m/s"),
                     _real(f"{p}x_joint_{m}", O, "m"), _real(f"{p}v_joint_{m}", O, "m/s")]
+        for j in driven_joints(scenario):
+            out += [_real(f"{p}tau_drive_{j}", I, "N.m"), _real(f"{p}q_ref_{j}", O, "rad"),
+                    _real(f"{p}w_ref_{j}", O, "rad/s")]
     return tuple(out)
 
 
@@ -132,7 +144,8 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
     control = ControlParameters(
         kp=s.control.kp, kd=s.control.kd,
         distribution=DistributionParameters(method=s.distribution, pretension=tuple(s.co_contraction),
-                                            force_limit=s.control.force_limit),
+                                            force_limit=s.control.force_limit,
+                                            biarticular=s.actuation != "monoarticular"),
         muscle=MuscleParameters(K=K, K3=K3, K_tendon=K_tendon, rest_length=s.control.rest_length),
         rate_step=s.control.rate_step,
     )
@@ -317,6 +330,54 @@ class LegComponent(PythonComponent):
         s.y, s.time, s.step_index, s.stance, s.foot = y.copy(), t, k, stance, foot.copy()
 
 
+class JointDriveLeg(LegComponent):
+    """The leg of `actuation: conventional`: the same simulator, plan and controller, whose
+    computed joint torques (before any distribution) one JointDrive per driven joint
+    delivers. A drive's torque tau (N m) enters the simulator as its joint's monoarticular
+    pair force (tau / r on the extensor if tau > 0, else -tau / r on the flexor), which
+    tau = M f turns back into tau. A drive's output-angle reference is the joint angle plus
+    the gearbox deflection carrying the commanded torque, q + tau / k_gear (rad; the static
+    law of its coupling, as x_joint + stretch(f) is a muscle's); its speed reference is the
+    joint speed (rad/s)."""
+
+    PAIRS = {"hip": ("e1", "f1"), "knee": ("e2", "f2"), "ankle": ("e4", "f4")}
+
+    def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], k_gear: float, name: str = "leg") -> None:
+        self._k_gear = k_gear
+        self._joints = np.array([JOINT_NAMES.index(j) for j in driven_joints(scenario)], dtype=np.intp)
+        self._pairs = [tuple(MUSCLES.index(m) for m in self.PAIRS[j]) for j in driven_joints(scenario)]
+        self._drive_io: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        super().__init__(scenario, muscle_defaults, name)
+
+    def _io(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Value indices of the drive torques (in), output-angle and speed references (out)."""
+        if self._drive_io is None:
+            joints = driven_joints(self.scenario)
+            self._drive_io = tuple(np.array([self.index(f"{kind}_{j}") for j in joints], dtype=np.intp)
+                                   for kind in ("tau_drive", "q_ref", "w_ref"))
+        return self._drive_io
+
+    def initial_drive_references(self) -> np.ndarray:
+        """Output-angle (rad) and speed (rad/s) references at the start time, shape (2,
+        driven joints)."""
+        return np.vstack([self._start[self._io()[1]], self._start[self._io()[2]]])
+
+    def _publish(self, t: float) -> None:
+        super()._publish(t)
+        _, q_ref, w_ref = self._io()
+        row, command = self._observed[0], self._commands[0]
+        self.values[q_ref] = row[Q + self._joints] + command[TAU + self._joints] / self._k_gear
+        self.values[w_ref] = row[QD + self._joints]
+
+    def step(self, time: float, step_size: float) -> None:
+        v = self.values
+        r = self.params.r
+        for (e, f), tau in zip(self._pairs, v[self._io()[0]]):
+            self._forces[0, e], self._forces[0, f] = max(tau, 0.0) / r, max(-tau, 0.0) / r
+        self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
+        self._publish(time + step_size)
+
+
 # -- FMUs and the system ---------------------------------------------------------------------
 
 
@@ -324,6 +385,7 @@ class LegComponent(PythonComponent):
 class Models:
     drive: Path
     muscle: Path
+    joint_drive: Path | None = None
 
 
 def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
@@ -331,21 +393,24 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     `base`, the scenario's folder), else built on demand (when out of date) into <repo>/fmus."""
     base = base or Path.cwd()
     explicit = {}
-    for key in ("drive", "muscle"):
+    for key in ("drive", "muscle", "joint_drive"):
         given = getattr(s.fmus, key)
         if given is not None:
             path = (base / given) if not Path(given).is_absolute() else Path(given)
             if not path.exists():
                 raise ModelError(("fmus", key), f"FMU file '{path}' does not exist")
             explicit[key] = path
-    missing = [model for key, model in (("drive", "MotorDrive"), ("muscle", "Muscle")) if key not in explicit]
+    wanted = (("drive", "MotorDrive"), ("muscle", "Muscle")) + (
+        (("joint_drive", "JointDrive"),) if s.actuation == "conventional" else ())
+    missing = [model for key, model in wanted if key not in explicit]
     built = {}
     if missing:
         from cosim.toolchain.builder import build_all
 
         for result in build_all(REPO / "modelica", REPO / "fmus", fmi_version=2, only=missing):
             built[result.model] = result.fmu
-    return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"])
+    joint_drive = explicit.get("joint_drive") or built.get("JointDrive")
+    return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"], joint_drive)
 
 
 def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> None:
@@ -384,6 +449,20 @@ def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, 
     return values
 
 
+def joint_drive_start_values(s: Scenario, x0: float, v0: float, defaults: dict[str, float]) -> dict[str, float]:
+    """JointDrive start values: the scenario's `motor:` overrides on its inner drive
+    (drive.<name>), its `joint_drive:` overrides, and the rotor angle and speed putting the
+    gear output at x0 (rad) moving at v0 (rad/s), the references at the start, so that the
+    drive starts delivering the commanded torque; ``defaults`` are the FMU's parameter values."""
+    values = {f"drive.{k}": v for k, v in s.motor.items()}
+    values.update(s.joint_drive)
+    ratio = values.get("drive.ratio", defaults["drive.ratio"])
+    r_drum = values.get("drive.r_drum", defaults["drive.r_drum"])
+    values["drive.motor.phi"] = x0 * ratio / r_drum
+    values["drive.motor.w"] = v0 * ratio / r_drum
+    return values
+
+
 # The scenario key behind each leg parameter set, for the location of its errors.
 REJECTING_MODELS = {"MuscleParameters": ("muscle",), "LegParameters": ("leg_parameters",),
                     "GaitParameters": ("gait",), "DistributionParameters": ("co_contraction",),
@@ -398,8 +477,16 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     _check_parameters(probe, s.motor, "motor")
     muscle_probe = FmuComponent(models.muscle, "probe_muscle")
     _check_parameters(muscle_probe, s.muscle, "muscle")
+    muscle_defaults = {name: v.start for name, v in muscle_probe.variables.items()}
+    joint_probe = joint_defaults = None
+    if s.actuation == "conventional":
+        joint_probe = FmuComponent(models.joint_drive, "probe_joint_drive")
+        _check_parameters(joint_probe, s.joint_drive, "joint_drive")
+        _check_parameters(joint_probe, {f"drive.{k}": v for k, v in s.motor.items()}, "motor")
+        joint_defaults = {name: v.start for name, v in joint_probe.variables.items()}
     try:
-        leg = LegComponent(s, {name: v.start for name, v in muscle_probe.variables.items()})
+        leg = (JointDriveLeg(s, muscle_defaults, s.joint_drive.get("k_gear", joint_defaults["k_gear"]))
+               if joint_probe else LegComponent(s, muscle_defaults))
     except UnreachableError as error:
         raise ModelError(("gait",), str(error)) from None
     except ValueError as error:  # a leg, gait or control parameter the leg model rejects
@@ -426,6 +513,18 @@ def build(s: Scenario, base: Path | None = None) -> Built:
                 Connection(f"leg.{p}v_joint_{m}", f"{muscle}.v_joint"),
                 Connection(f"{muscle}.f", f"leg.{p}f_{m}"),
                 Connection(f"{muscle}.f_motor", f"{drive}.f_load"),
+            ]
+    if joint_probe:
+        for jn, (x0, v0) in zip(driven_joints(s), leg.initial_drive_references().T):
+            drive = f"drive_{jn}"
+            components.append(FmuComponent(models.joint_drive, drive,
+                                           joint_drive_start_values(s, float(x0), float(v0), joint_defaults)))
+            connections += [
+                Connection(f"leg.q_ref_{jn}", f"{drive}.q_ref"),
+                Connection(f"leg.w_ref_{jn}", f"{drive}.w_ref"),
+                Connection(f"leg.q_{jn}", f"{drive}.q_joint"),
+                Connection(f"leg.qd_{jn}", f"{drive}.w_joint"),
+                Connection(f"{drive}.tau", f"leg.tau_drive_{jn}"),
             ]
     try:
         system = System(components, connections)
@@ -467,6 +566,9 @@ def default_outputs(s: Scenario) -> tuple[str, ...]:
             out += [f"leg.{p}f_ref_{m}", f"muscle_{tag}.f", f"leg.{p}x_ref_{m}", f"drive_{tag}.x",
                     f"leg.{p}x_joint_{m}", f"drive_{tag}.V", f"drive_{tag}.V_demand", f"drive_{tag}.i",
                     f"muscle_{tag}.stretch", f"muscle_{tag}.slack"]
+        for jn in driven_joints(s):
+            out += [f"leg.{p}q_ref_{jn}", f"drive_{jn}.q_out", f"drive_{jn}.tau", f"drive_{jn}.V",
+                    f"drive_{jn}.V_demand", f"drive_{jn}.i"]
     return tuple(out)
 
 

@@ -45,8 +45,20 @@ def recomputed(csv_file: Path) -> dict[str, float]:
         if any(abs(a[f"drive_{d}.V"]) >= V_MAX - 1e-6 or abs(a[f"drive_{d}.V"] - a[f"drive_{d}.V_demand"]) > 1e-6
                for d in drives):
             saturated += dt
+    current = max(abs(r[f"drive_{d}.i"]) for r in rows for d in drives if r["time"] >= PUSH_START - 1e-12)
+    square = sum((sum(a[f"drive_{d}.i"] ** 2 for d in drives) + sum(b[f"drive_{d}.i"] ** 2 for d in drives)) / 2
+                 * (b["time"] - a["time"]) for a, b in zip(rows, rows[1:]))
+    rms = math.sqrt(square / (rows[-1]["time"] - rows[0]["time"]))
+    torque = max(abs(r[f"leg.tau_{j}_muscles"]) for r in rows for j in ("hip", "knee", "ankle"))
+    after = [(r["time"], math.hypot(r["leg.hip_x"] - r["leg.hip_x_planned"], r["leg.hip_z"] - r["leg.hip_z_planned"]))
+             for r in rows if r["time"] >= PUSH_START - 1e-12]
+    recovery = 0.0
+    for k, (t, d) in enumerate(after):
+        if d > 0.01:  # back within 10 mm only after the last sample outside
+            recovery = after[k + 1][0] - PUSH_START if k + 1 < len(after) else math.nan
     return {"peak_hip_deviation_m": deviation, "peak_muscle_force_N": force, "energy_J": energy,
-            "slack_time_s": slack, "saturation_time_s": saturated}
+            "slack_time_s": slack, "saturation_time_s": saturated, "recovery_time_s": recovery,
+            "peak_current_A": current, "rms_current_A": rms, "peak_joint_torque_Nm": torque}
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +87,7 @@ def test_push_sweep_on_a_local_cluster(write_sweep, tmp_path):
         assert sidecar["status"] == "completed" and sidecar["scenario"]["external_forces"][0]["force"] == \
             json.loads(row["external_forces.0.force"])
         for name, value in recomputed(csv_file).items():
-            assert row[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+            assert row[name] == pytest.approx(value, rel=1e-9, abs=1e-12, nan_ok=True), name
         assert row["error"] == "" or pd.isna(row["error"])
 
     # A larger push moves the hip further from its plan, asks more muscle force and more energy.
