@@ -194,6 +194,16 @@ def _actuations(args: argparse.Namespace) -> int:
     return 0 if result.ok else 1
 
 
+def _side_by_side(args: argparse.Namespace) -> int:
+    from cosim.sweep.comparison import run_side_by_side
+
+    table, files = run_side_by_side(args.scenarios, args.output)
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    for path in files:
+        print(path)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
@@ -278,6 +288,13 @@ def _parser() -> argparse.ArgumentParser:
     actuations.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (default: local)")
     actuations.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     actuations.set_defaults(handler=_actuations)
+
+    side = commands.add_parser("side-by-side", help="run scenarios and tabulate and plot their metrics side by side "
+                               "(e.g. with and without stiffness control)")
+    side.add_argument("scenarios", type=Path, nargs="+", help="scenario YAML files")
+    side.add_argument("-o", "--output", type=Path, default=Path("out/side_by_side"),
+                      help="folder for the runs, side_by_side.csv and side_by_side.png")
+    side.set_defaults(handler=_side_by_side)
 
     capacity = commands.add_parser("capacity", help="end-point force polytopes (paper fig. 3) and stiffness of the "
                                    "leg at a posture, the planned stance or every recorded time")

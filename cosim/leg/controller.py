@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .distribution import PRETENSION, RADIUS, DistributionParameters, _achieved, _muscle_torques, _torques, distributor
+from .distribution import (
+    PRETENSION, RADIUS, DistributionParameters, Distributor, _achieved, _muscle_torques, _torques, distributor,
+)
 from .dynamics import _inverse_dynamics
 from .jit import kernel
 from .kinematics import (
@@ -24,13 +26,21 @@ from .trajectory import GaitParameters, _hip, _stance_target, _step_index, _swin
 class ControlParameters:
     """kp (1/s^2), kd (1/s): joint-space PD gains of the computed-torque law
     tau = D(q) (qdd_d + kp e + kd de) + C(q, qd) qd + g(q) - J^T F_known, e = q_d - q.
-    rate_step (s): central-difference step for the force-reference rate."""
+    rate_step (s): central-difference step for the force-reference rate.
+    reference: "measured" (default): cable references about the measured joint angles,
+    x = M^T q + stretch(f); "planned": about the planned ones, x = M^T q_d + stretch(f), so
+    that the muscles' own stiffness pulls the leg back to its plan (stiffness control)."""
 
     kp: float = 400.0
     kd: float = 40.0
     distribution: DistributionParameters = field(default_factory=DistributionParameters)
     muscle: MuscleParameters = field(default_factory=MuscleParameters)
     rate_step: float = 1e-3
+    reference: str = "measured"
+
+    def __post_init__(self) -> None:
+        if self.reference not in REFERENCES:
+            raise ValueError(f"ControlParameters.reference {self.reference!r} is not one of {', '.join(REFERENCES)}")
 
 
 @dataclass(frozen=True)
@@ -78,7 +88,8 @@ def _no_force(t: float) -> tuple[float, float]:
 # swing).
 Q_DES, QD_DES, TAU, T_MUSCLE, FORCE, X_REF, V_REF, TORQUE_ERROR, OVER_STRETCH, PHASE, COMMAND = (
     0, 3, 6, 9, 14, 23, 32, 41, 42, 51, 52)
-GAINS_KP, GAINS_KD, GAINS_RATE_STEP = range(3)
+GAINS_KP, GAINS_KD, GAINS_RATE_STEP, GAINS_PLANNED = range(4)
+REFERENCES = ("measured", "planned")
 
 
 class Controller:
@@ -109,7 +120,13 @@ class Controller:
         self._chains = np.stack([self.chains[ph].packed for ph in phases])
         self._distributions = np.stack([self._distributors[ph].packed for ph in phases])
         self._joints = np.array([[*self.chains[ph].joints, self.chains[ph].free_joint] for ph in phases], dtype=np.int64)
-        self._gains = np.array([control.kp, control.kd, control.rate_step])
+        self._gains = np.array([control.kp, control.kd, control.rate_step, REFERENCES.index(control.reference)])
+
+    def set_pretension(self, pretension: tuple[float, float, float, float]) -> None:
+        """Change the co-contraction of pairs 1..4 (N) for the commands from now on (the
+        distribution's pretension and force bounds; stiffness control)."""
+        dp = replace(self.control.distribution, pretension=tuple(float(p) for p in pretension))
+        self._distributions = np.stack([Distributor(ph, self.params, dp).packed for ph in (Phase.STANCE, Phase.SWING)])
 
     def phase(self, leg: int, t: float) -> Phase:
         """The phase of `leg` at time t (s)."""
@@ -229,9 +246,12 @@ def _command(c, g, d, mp, gains, M, joints, k, stance, t, q, qd, fx, fz, out):
     for when, into in ((t + dt, ahead), (t - dt, behind)):
         if not _feedforward(c, g, d, k, stance, when, force, T_ff, into):
             return when, 0.0, 0.0
+    about_plan = gains[GAINS_PLANNED] == 1.0
+    q_ref = out[Q_DES:QD_DES] if about_plan else q
+    qd_ref = out[QD_DES:TAU] if about_plan else qd
     for m in range(9):
         s, total, compliance = _static(forces[m], mp)
-        out[X_REF + m] = _joint_side(M, q, m) + total
-        out[V_REF + m] = _joint_side(M, qd, m) + compliance * ((ahead[m] - behind[m]) / (2 * dt))
+        out[X_REF + m] = _joint_side(M, q_ref, m) + total
+        out[V_REF + m] = _joint_side(M, qd_ref, m) + compliance * ((ahead[m] - behind[m]) / (2 * dt))
         out[OVER_STRETCH + m] = 1.0 if s > mp[REST_LENGTH] else 0.0
     return math.nan, 0.0, 0.0

@@ -99,6 +99,21 @@ class ExternalForce(_Model):
     compensated: bool = Field(True, description="The controller knows the force and compensates it through -J^T F, eq. (12)")
 
 
+class StiffnessControlSettings(_Model):
+    """Co-contraction of the stance pairs resisting an estimated push (cosim.leg.stiffness_control):
+    pretension gain * |joint torque of the push| / r per pair, capped, through first-order lags."""
+
+    gain: float = Field(0.5, ge=0, description="Pretension per newton of pair force the push's joint torque needs, 1")
+    max_pretension: float = Field(300.0, ge=0, description="Largest added pretension, N")
+    threshold: float = Field(10.0, ge=0, description="Estimated push below which nothing is added, N")
+    rise_time: float = Field(0.01, gt=0, description="Time constant of the pretension going up, s")
+    fall_time: float = Field(0.1, gt=0, description="Time constant of the pretension going down, s")
+    filter_time: float = Field(0.005, ge=0, description="Low-pass time constant of the push estimate, s")
+    reference: Literal["planned", "measured"] = Field(
+        "planned", description="Cable references about the planned joint angles (the muscles' stiffness pulls the leg "
+        "back to its plan) or the measured ones (as without stiffness control)")
+
+
 class IterationSettings(_Model):
     """Iterative (strong) coupling within each step."""
 
@@ -170,6 +185,8 @@ class Scenario(_Model):
     gait: GaitSettings = Field(default_factory=GaitSettings, description="Planned gait")
     control: ControlSettings = Field(default_factory=ControlSettings, description="Leg controller")
     external_forces: tuple[ExternalForce, ...] = Field((), description="Pushes on the hip")
+    stiffness_control: StiffnessControlSettings | None = Field(
+        None, description="Raise co-contraction against an estimated push (None: off); stance, muscle actuations")
     simulation: SimulationSettings = Field(default_factory=SimulationSettings, description="The run")
     outputs: tuple[str, ...] | None = Field(None, description="Recorded 'component.variable's (None: figures 5-10)")
     fmus: FmuPaths = Field(default_factory=FmuPaths, description="Explicit FMU files")
@@ -230,6 +247,8 @@ def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
         dropped = [m for m in s.muscles if m not in s.used_muscles]
         if dropped:
             errors.append((("muscles",), f"{', '.join(dropped)}: not part of actuation {s.actuation}"))
+    if s.stiffness_control is not None and (s.leg != "stance" or s.actuation == "conventional"):
+        errors.append((("stiffness_control",), "needs leg: stance and muscle pairs (actuation muscles or monoarticular)"))
     if s.joint_drive and s.actuation != "conventional":
         errors.append((("joint_drive",), f"joint drives exist only for actuation: conventional (this is {s.actuation})"))
     for muscle in s.gains:

@@ -48,8 +48,10 @@ from cosim.leg import (
     MuscleParameters,
     Simulator,
     UnreachableError,
+    chains,
     moment_arms,
 )
+from cosim.leg.stiffness_control import StiffnessControl, StiffnessControlParameters
 from cosim.leg.kinematics import JOINTS, Phase
 from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TORQUE_ERROR, V_REF, X_REF
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
@@ -123,6 +125,8 @@ def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
         for j in driven_joints(scenario):
             out += [_real(f"{p}tau_drive_{j}", I, "N.m"), _real(f"{p}q_ref_{j}", O, "rad"),
                     _real(f"{p}w_ref_{j}", O, "rad/s")]
+    if scenario.stiffness_control is not None:
+        out += [_real(name, O, "N") for name in StiffnessControlledLeg.OUTPUTS]
     return tuple(out)
 
 
@@ -148,6 +152,7 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
                                             biarticular=s.actuation != "monoarticular"),
         muscle=MuscleParameters(K=K, K3=K3, K_tendon=K_tendon, rest_length=s.control.rest_length),
         rate_step=s.control.rate_step,
+        reference=s.stiffness_control.reference if s.stiffness_control is not None else "measured",
     )
     return params, gait, control
 
@@ -330,6 +335,58 @@ class LegComponent(PythonComponent):
         s.y, s.time, s.step_index, s.stance, s.foot = y.copy(), t, k, stance, foot.copy()
 
 
+class StiffnessControlledLeg(LegComponent):
+    """The stance leg with `stiffness_control`: after every step the push estimate (the
+    residual of the chain's equations of motion under the muscle forces of the step) sets
+    the co-contraction of the pairs that resist it (`cosim.leg.StiffnessControl`) for the
+    controller's next commands. Outputs the estimate (F_est_x, F_est_z) and the pretension
+    of pairs 1..4."""
+
+    OUTPUTS = ("F_est_x", "F_est_z", "pretension_1", "pretension_2", "pretension_3", "pretension_4")
+
+    def _reset(self, t0: float) -> None:
+        s = self.scenario.stiffness_control
+        self.stiffness = StiffnessControl(
+            self.simulator_chain(), self.params.r, tuple(self.scenario.co_contraction),
+            StiffnessControlParameters(gain=s.gain, max_pretension=s.max_pretension, threshold=s.threshold,
+                                       rise_time=s.rise_time, fall_time=s.fall_time, filter_time=s.filter_time))
+        super()._reset(t0)
+        self._write_stiffness(self.stiffness.base)
+
+    def simulator_chain(self):
+        return chains(self.params, self.scenario.legs)[Phase.STANCE]
+
+    def _write_stiffness(self, pretension: np.ndarray) -> None:
+        values = [*self.stiffness.estimator.estimate, *pretension]
+        for name, value in zip(self.OUTPUTS, values):
+            self.values[self.index(name)] = value
+
+    def step(self, time: float, step_size: float) -> None:
+        v = self.values
+        self._forces[:, self._used] = v.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+        self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
+        ch = self.stiffness.chain
+        joints = list(ch.joints)
+        state = self.simulator.observe()[0][0]
+        tau2 = self._M[joints] @ self._forces[0]
+        pretension = self.stiffness.update(state[Q:QD][joints], state[QD:X_JOINT][joints], tau2, step_size)
+        self.controller.set_pretension(tuple(pretension))
+        self._publish(time + step_size)
+        self._write_stiffness(pretension)
+
+    def get_state(self, reuse=None):
+        e = self.stiffness.estimator
+        return (super().get_state(reuse), e.estimate.copy(), None if e._qd is None else e._qd.copy(),
+                self.stiffness.extra.copy())
+
+    def set_state(self, state) -> None:
+        base, estimate, qd, extra = state
+        super().set_state(base)
+        e = self.stiffness.estimator
+        e.estimate, e._qd, self.stiffness.extra = estimate.copy(), None if qd is None else qd.copy(), extra.copy()
+        self.controller.set_pretension(tuple(self.stiffness.base + extra))
+
+
 class JointDriveLeg(LegComponent):
     """The leg of `actuation: conventional`: the same simulator, plan and controller, whose
     computed joint torques (before any distribution) one JointDrive per driven joint
@@ -485,8 +542,12 @@ def build(s: Scenario, base: Path | None = None) -> Built:
         _check_parameters(joint_probe, {f"drive.{k}": v for k, v in s.motor.items()}, "motor")
         joint_defaults = {name: v.start for name, v in joint_probe.variables.items()}
     try:
-        leg = (JointDriveLeg(s, muscle_defaults, s.joint_drive.get("k_gear", joint_defaults["k_gear"]))
-               if joint_probe else LegComponent(s, muscle_defaults))
+        if joint_probe:
+            leg = JointDriveLeg(s, muscle_defaults, s.joint_drive.get("k_gear", joint_defaults["k_gear"]))
+        elif s.stiffness_control is not None:
+            leg = StiffnessControlledLeg(s, muscle_defaults)
+        else:
+            leg = LegComponent(s, muscle_defaults)
     except UnreachableError as error:
         raise ModelError(("gait",), str(error)) from None
     except ValueError as error:  # a leg, gait or control parameter the leg model rejects
@@ -566,6 +627,8 @@ def default_outputs(s: Scenario) -> tuple[str, ...]:
             out += [f"leg.{p}f_ref_{m}", f"muscle_{tag}.f", f"leg.{p}x_ref_{m}", f"drive_{tag}.x",
                     f"leg.{p}x_joint_{m}", f"drive_{tag}.V", f"drive_{tag}.V_demand", f"drive_{tag}.i",
                     f"muscle_{tag}.stretch", f"muscle_{tag}.slack"]
+        if s.stiffness_control is not None:
+            out += [f"leg.{name}" for name in StiffnessControlledLeg.OUTPUTS]
         for jn in driven_joints(s):
             out += [f"leg.{p}q_ref_{jn}", f"drive_{jn}.q_out", f"drive_{jn}.tau", f"drive_{jn}.V",
                     f"drive_{jn}.V_demand", f"drive_{jn}.i"]

@@ -68,3 +68,48 @@ def write_comparison(result: SweepResult, folder: Path) -> tuple[pd.DataFrame, l
     table.to_csv(files[0], index=False)
     files.append(comparison_figure(table, folder / "comparison.png"))
     return table, files
+
+
+def run_side_by_side(scenarios: list[Path], folder: Path) -> tuple[pd.DataFrame, list[Path]]:
+    """Run each scenario into <folder>/<name>.csv (+ sidecar); side_by_side.csv: one row of
+    metrics per scenario (push start and V_max from the scenario); side_by_side.png: hip
+    deviation from the plan, the pairs' pretension and the push estimate against time."""
+    from cosim.scenario.loader import parse, read
+    from cosim.scenario.run import run_file
+
+    from .metrics import compute
+
+    folder.mkdir(parents=True, exist_ok=True)
+    rows, runs = [], {}
+    for file in scenarios:
+        scenario, _ = parse(read(file), file)
+        csv = folder / f"{scenario.name}.csv"
+        run_file(file, csv, progress=False)
+        table = pd.read_csv(csv, comment="#")
+        start = min((p.start for p in scenario.external_forces), default=scenario.simulation.start_time)
+        rows.append({"scenario": scenario.name, **compute(table, start, float(scenario.motor.get("V_max", 24.0)))})
+        runs[scenario.name] = table
+    summary = pd.DataFrame(rows)
+    files = [folder / "side_by_side.csv"]
+    summary.to_csv(files[0], index=False)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    for name, t in runs.items():
+        deviation = np.hypot(t["leg.hip_x"] - t["leg.hip_x_planned"], t["leg.hip_z"] - t["leg.hip_z_planned"])
+        axes[0].plot(t["time"], 1000 * deviation, label=name)
+        for pair in (2, 4):
+            if f"leg.pretension_{pair}" in t:
+                axes[1].plot(t["time"], t[f"leg.pretension_{pair}"], label=f"{name}, pair {pair}")
+        if "leg.F_est_x" in t:
+            axes[2].plot(t["time"], t["leg.F_est_x"], label=f"{name}, estimate x")
+        axes[2].plot(t["time"], t["leg.F_ext_x"], "k:", lw=1)
+    axes[0].set_ylabel("hip deviation from plan (mm)")
+    axes[1].set_ylabel("pretension (N)")
+    axes[2].set(ylabel="push F_x (N; dotted: applied)", xlabel="time (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    files.append(folder / "side_by_side.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+    return summary, files
