@@ -84,6 +84,9 @@ def load_input(path: Path, postures: list[str] | None = None, force_max: float |
         results = pd.read_csv(path, comment="#")
     else:
         scenario, _ = parse(read(path), path)
+    if not scenario.used_muscles:
+        raise UserError(f"{path}: actuation {scenario.actuation} has no muscles to analyse (the capacity analysis "
+                        f"compares it with the muscle leg: give a muscle scenario)")
     params, gait, control = leg_models(scenario, muscle_defaults())
     leg = StaticLeg(params, scenario.legs)
     try:
