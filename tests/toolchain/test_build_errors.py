@@ -51,11 +51,11 @@ def test_missing_c_compiler_is_one_line(project):
 
 def test_rebuilds_only_what_changed(project):
     results = {r.model: r.rebuilt for r in build_all(project / "modelica", project / "fmus")}
-    assert results == {"DCMotor": False, "MotorDrive": False, "Muscle": False}
+    assert results == {"DCMotor": False, "JointDrive": False, "MotorDrive": False, "Muscle": False}
     muscle = project / "modelica" / "Muscle.mo"
     muscle.write_text(muscle.read_text().replace("= 3000", "= 3500"))
     results = {r.model: r.rebuilt for r in build_all(project / "modelica", project / "fmus")}
-    assert results == {"DCMotor": True, "MotorDrive": True, "Muscle": True}  # a model may use any file of its folder
+    assert results == {"DCMotor": True, "JointDrive": True, "MotorDrive": True, "Muscle": True}  # a model may use any file of its folder
     assert not any(r.rebuilt for r in build_all(project / "modelica", project / "fmus"))
     assert all(r.rebuilt for r in build_all(project / "modelica", project / "fmus", force=True))
 
