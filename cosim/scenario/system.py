@@ -17,21 +17,17 @@ The external force inputs leg.F_ext_x / F_ext_z are driven by engine events only
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 import cosim
 from cosim.engine import (
-    Adaptive,
     ConnectionCheckError,
     Connection,
     FmuComponent,
     FmuFileError,
-    GaussSeidel,
-    Iteration,
-    Jacobi,
     PythonComponent,
     Ramp,
     SetValue,
@@ -48,15 +44,22 @@ from cosim.leg import (
     GaitParameters,
     LegParameters,
     MuscleParameters,
+    Phase,
     Simulator,
     UnreachableError,
+    base_reaction,
+    chains,
     moment_arms,
 )
+from cosim.leg.stiffness_control import StiffnessControl, StiffnessControlParameters
+from cosim.leg.kinematics import JOINTS, Phase
 from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TORQUE_ERROR, V_REF, X_REF
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
+from .numerics import numerical_warnings
 from .schema import GAIN_SI, Scenario
+from .systems import engine_algorithm
 
 REPO = Path(cosim.__file__).resolve().parents[1]
 SIDES = ("left", "right")
@@ -86,6 +89,14 @@ def muscle_tag(scenario: Scenario, leg: int, muscle: str) -> str:
     return f"{leg_prefix(scenario, leg)}{muscle}"
 
 
+def driven_joints(scenario: Scenario) -> tuple[str, ...]:
+    """The joints with a JointDrive of their own (actuation: conventional): the stance
+    chain's (ankle, knee); none for muscle actuations."""
+    if scenario.actuation != "conventional":
+        return ()
+    return tuple(JOINT_NAMES[j] for j in JOINTS[Phase.STANCE])
+
+
 def _real(name, causality, unit, start=None):
     return Variable(name, causality, unit=unit, start=start)
 
@@ -97,7 +108,11 @@ def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
            _real("F_known_x", O, "N"), _real("F_known_z", O, "N")]
     for name in ("hip_x", "hip_z", "hip_x_planned", "hip_z_planned"):
         out.append(_real(name, O, "m"))
-    out += [_real("hip_vx", O, "m/s"), _real("hip_vz", O, "m/s"), _real("stance_leg", O, "1")]
+    out += [_real("hip_vx", O, "m/s"), _real("hip_vz", O, "m/s"), _real("stance_leg", O, "1"),
+            _real("hip_deviation", O, "m")]
+    if scenario.legs == 1:
+        out += [_real("ankle_Fx", O, "N"), _real("ankle_Fz", O, "N"), _real("cop_x", O, "m"),
+                _real("cop_margin", O, "m"), _real("friction_demand", O, "1")]
     for leg in range(scenario.legs):
         p = leg_prefix(scenario, leg)
         out.append(_real(f"{p}phase", O, "1"))
@@ -113,6 +128,11 @@ def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
         for m in scenario.used_muscles:
             out += [_real(f"{p}f_{m}", I, "N"), _real(f"{p}x_ref_{m}", O, "m"), _real(f"{p}v_ref_{m}", O, "m/s"),
                     _real(f"{p}x_joint_{m}", O, "m"), _real(f"{p}v_joint_{m}", O, "m/s")]
+        for j in driven_joints(scenario):
+            out += [_real(f"{p}tau_drive_{j}", I, "N.m"), _real(f"{p}q_ref_{j}", O, "rad"),
+                    _real(f"{p}w_ref_{j}", O, "rad/s")]
+    if scenario.stiffness_control is not None:
+        out += [_real(name, O, "N") for name in StiffnessControlledLeg.OUTPUTS]
     return tuple(out)
 
 
@@ -134,15 +154,13 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
     control = ControlParameters(
         kp=s.control.kp, kd=s.control.kd,
         distribution=DistributionParameters(method=s.distribution, pretension=tuple(s.co_contraction),
-                                            force_limit=s.control.force_limit),
+                                            force_limit=s.control.force_limit,
+                                            biarticular=s.actuation != "monoarticular"),
         muscle=MuscleParameters(K=K, K3=K3, K_tendon=K_tendon, rest_length=s.control.rest_length),
         rate_step=s.control.rate_step,
+        reference=s.stiffness_control.reference if s.stiffness_control is not None else "measured",
     )
     return params, gait, control
-
-
-MUSCLE_LAW = ("K", "K3", "K_tendon")
-"""The Muscle FMU parameters the controller's static muscle law takes over."""
 
 
 def push_breakpoints(s: Scenario) -> list[float]:
@@ -205,6 +223,8 @@ class LegComponent(PythonComponent):
     def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], name: str = "leg") -> None:
         self.scenario = scenario
         super().__init__(name, variables=leg_variables(scenario))
+        self.muscle_defaults = dict(muscle_defaults)
+        """The Muscle model's parameter values the controller's muscle law starts from."""
         self.params, self.gait, self.control = leg_models(scenario, muscle_defaults)
         self._M = moment_arms(self.params.r)
         legs = scenario.legs
@@ -216,12 +236,15 @@ class LegComponent(PythonComponent):
                                 for j in range(legs)], dtype=np.intp).reshape(legs, -1)
         # Every output is computed into one buffer (views below) and copied by one put.
         rows = legs * (OBSERVED + COMMAND + 3)
-        self._buffer = np.zeros(rows + len(self.SCALARS))
+        self._scalars = self.SCALARS + (self.ANKLE_SCALARS if legs == 1 else ())
+        self._buffer = np.zeros(rows + len(self._scalars))
         b = self._buffer
         self._observed = b[: legs * OBSERVED].reshape(legs, OBSERVED)
         self._commands = b[legs * OBSERVED: legs * (OBSERVED + COMMAND)].reshape(legs, COMMAND)
         self._tau_m = b[legs * (OBSERVED + COMMAND): rows].reshape(legs, 3)
         self._hip, self._hip_plan, self._F_known = b[rows: rows + 4], b[rows + 4: rows + 6], b[rows + 6: rows + 8]
+        self._stance_leg, self._hip_deviation = b[rows + 8: rows + 9], b[rows + 9: rows + 10]
+        self._ankle = b[rows + 10:]
         to, source = [], []
         for j in range(legs):
             p = leg_prefix(scenario, j)
@@ -232,7 +255,7 @@ class LegComponent(PythonComponent):
                 for name, position in names.items():
                     to.append(ix(f"{p}{name}"))
                     source.append(offset + position)
-        for i, name in enumerate(self.SCALARS):
+        for i, name in enumerate(self._scalars):
             to.append(ix(name))
             source.append(rows + i)
         self._to, self._from = np.array(to, dtype=np.intp), np.array(source, dtype=np.intp)
@@ -248,8 +271,16 @@ class LegComponent(PythonComponent):
     """No output depends directly on an input: the outputs are published after each step."""
 
     SCALARS = ("hip_x", "hip_z", "hip_vx", "hip_vz", "hip_x_planned", "hip_z_planned", "F_known_x", "F_known_z",
-               "stance_leg")
+               "stance_leg", "hip_deviation")
     """Outputs that are not per leg, in their buffer order."""
+    ANKLE_SCALARS = ("ankle_Fx", "ankle_Fz", "cop_x", "cop_margin", "friction_demand")
+    """The paper's stance leg (ankle pinned) only: the ankle's constraint force (N, the ground on
+    the leg), the centre of pressure a flat foot would need for it (m; NaN while the foot would
+    pull, ankle_Fz <= 0), its distance inside the foot `FOOT` (m, < 0 outside) and the friction
+    demand |Fx| / Fz (inf while it would pull)."""
+    FOOT = (0.04, 0.10)
+    """m behind (heel) and ahead of (toe) the ankle: the biped's foot, for the stance leg's
+    centre-of-pressure margin (the paper's leg has no foot dimensions)."""
 
     def _observed_names(self) -> dict[str, int]:
         """Per-leg variable name (without the leg prefix) -> position in an observation row."""
@@ -305,8 +336,28 @@ class LegComponent(PythonComponent):
         np.dot(self._forces, self._MT, out=self._tau_m)
         self._hip_plan[:] = planned_hip_position(self.gait, t)
         self._F_known[:] = known
-        self._buffer[-1] = sim.stance
+        self._stance_leg[0] = sim.stance
+        self._hip_deviation[0] = np.hypot(hip[0] - self._hip_plan[0], hip[1] - self._hip_plan[1])
+        if self.scenario.legs == 1:
+            self._ankle_reaction()
         self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
+
+    def _ankle_reaction(self) -> None:
+        """The pinned ankle's constraint force (`leg.base_reaction`, the chain's accelerations
+        from the muscle forces and the external force held over the step just taken) and the
+        centre of pressure x_ankle + tau_ankle / Fz of a massless flat foot on the ground
+        carrying it: its moment balance about the ankle, which is on the ground (z = 0)."""
+        sim, F = self.simulator, (self.values[self._F[0]], self.values[self._F[1]])
+        stance = sim.chains[Phase.STANCE]
+        rates = sim.derivative(sim.y, self._forces, F)
+        fx, fz = base_reaction(stance, sim.y[0:2], sim.y[2:4], rates[2:4], F)
+        ankle_x = self._observed[0, ANKLE]
+        tau_ankle = self._tau_m[0, 2]
+        self._ankle[0], self._ankle[1] = fx, fz
+        cop = ankle_x + tau_ankle / fz if fz > 0 else np.nan
+        heel, toe = self.FOOT
+        self._ankle[2], self._ankle[3] = cop, min(cop - (ankle_x - heel), ankle_x + toe - cop)
+        self._ankle[4] = abs(fx) / fz if fz > 0 else np.inf
 
     def step(self, time: float, step_size: float) -> None:
         v = self.values
@@ -326,21 +377,133 @@ class LegComponent(PythonComponent):
         s.y, s.time, s.step_index, s.stance, s.foot = y.copy(), t, k, stance, foot.copy()
 
 
+class StiffnessControlledLeg(LegComponent):
+    """The stance leg with `stiffness_control`: after every step the push estimate (the
+    residual of the chain's equations of motion under the muscle forces of the step) sets
+    the co-contraction of the pairs that resist it (`cosim.leg.StiffnessControl`) for the
+    controller's next commands. Outputs the estimate (F_est_x, F_est_z) and the pretension
+    of pairs 1..4."""
+
+    OUTPUTS = ("F_est_x", "F_est_z", "pretension_1", "pretension_2", "pretension_3", "pretension_4")
+
+    def _reset(self, t0: float) -> None:
+        s = self.scenario.stiffness_control
+        self.stiffness = StiffnessControl(
+            self.simulator_chain(), self.params.r, tuple(self.scenario.co_contraction),
+            StiffnessControlParameters(gain=s.gain, max_pretension=s.max_pretension, threshold=s.threshold,
+                                       rise_time=s.rise_time, fall_time=s.fall_time, filter_time=s.filter_time))
+        super()._reset(t0)
+        self._write_stiffness(self.stiffness.base)
+
+    def simulator_chain(self):
+        return chains(self.params, self.scenario.legs)[Phase.STANCE]
+
+    def _write_stiffness(self, pretension: np.ndarray) -> None:
+        values = [*self.stiffness.estimator.estimate, *pretension]
+        for name, value in zip(self.OUTPUTS, values):
+            self.values[self.index(name)] = value
+
+    def step(self, time: float, step_size: float) -> None:
+        v = self.values
+        self._forces[:, self._used] = v.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+        self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
+        ch = self.stiffness.chain
+        joints = list(ch.joints)
+        state = self.simulator.observe()[0][0]
+        tau2 = self._M[joints] @ self._forces[0]
+        pretension = self.stiffness.update(state[Q:QD][joints], state[QD:X_JOINT][joints], tau2, step_size)
+        self.controller.set_pretension(tuple(pretension))
+        self._publish(time + step_size)
+        self._write_stiffness(pretension)
+
+    def get_state(self, reuse=None):
+        e = self.stiffness.estimator
+        return (super().get_state(reuse), e.estimate.copy(), None if e._qd is None else e._qd.copy(),
+                self.stiffness.extra.copy())
+
+    def set_state(self, state) -> None:
+        base, estimate, qd, extra = state
+        super().set_state(base)
+        e = self.stiffness.estimator
+        e.estimate, e._qd, self.stiffness.extra = estimate.copy(), None if qd is None else qd.copy(), extra.copy()
+        self.controller.set_pretension(tuple(self.stiffness.base + extra))
+
+
+class JointDriveLeg(LegComponent):
+    """The leg of `actuation: conventional`: the same simulator, plan and controller, whose
+    computed joint torques (before any distribution) one JointDrive per driven joint
+    delivers. A drive's torque tau (N m) enters the simulator as its joint's monoarticular
+    pair force (tau / r on the extensor if tau > 0, else -tau / r on the flexor), which
+    tau = M f turns back into tau. A drive's output-angle reference is the joint angle plus
+    the gearbox deflection carrying the commanded torque, q + tau / k_gear (rad; the static
+    law of its coupling, as x_joint + stretch(f) is a muscle's); its speed reference is the
+    joint speed (rad/s)."""
+
+    PAIRS = {"hip": ("e1", "f1"), "knee": ("e2", "f2"), "ankle": ("e4", "f4")}
+
+    def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], k_gear: float, name: str = "leg") -> None:
+        self._k_gear = k_gear
+        self._joints = np.array([JOINT_NAMES.index(j) for j in driven_joints(scenario)], dtype=np.intp)
+        self._pairs = [tuple(MUSCLES.index(m) for m in self.PAIRS[j]) for j in driven_joints(scenario)]
+        self._drive_io: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        super().__init__(scenario, muscle_defaults, name)
+
+    def _io(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Value indices of the drive torques (in), output-angle and speed references (out)."""
+        if self._drive_io is None:
+            joints = driven_joints(self.scenario)
+            self._drive_io = tuple(np.array([self.index(f"{kind}_{j}") for j in joints], dtype=np.intp)
+                                   for kind in ("tau_drive", "q_ref", "w_ref"))
+        return self._drive_io
+
+    def initial_drive_references(self) -> np.ndarray:
+        """Output-angle (rad) and speed (rad/s) references at the start time, shape (2,
+        driven joints)."""
+        return np.vstack([self._start[self._io()[1]], self._start[self._io()[2]]])
+
+    def _publish(self, t: float) -> None:
+        super()._publish(t)
+        _, q_ref, w_ref = self._io()
+        row, command = self._observed[0], self._commands[0]
+        self.values[q_ref] = row[Q + self._joints] + command[TAU + self._joints] / self._k_gear
+        self.values[w_ref] = row[QD + self._joints]
+
+    def step(self, time: float, step_size: float) -> None:
+        v = self.values
+        r = self.params.r
+        for (e, f), tau in zip(self._pairs, v[self._io()[0]]):
+            self._forces[0, e], self._forces[0, f] = max(tau, 0.0) / r, max(-tau, 0.0) / r
+        self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
+        self._publish(time + step_size)
+
+
 # -- FMUs and the system ---------------------------------------------------------------------
+
+
+MUSCLE_LAW = ("K", "K3", "K_tendon")
+"""The Muscle FMU parameters the controller's static muscle law takes over (`leg_models`)."""
 
 
 @dataclass(frozen=True)
 class Models:
     drive: Path
     muscle: Path
+    joint_drive: Path | None = None
 
 
-MODEL_KEYS = {"drive": "MotorDrive", "muscle": "Muscle"}
+MODEL_KEYS = {"drive": "MotorDrive", "muscle": "Muscle", "joint_drive": "JointDrive"}
 """`fmus:` key -> the model it stands for."""
-DRIVE_PARAMETERS = ("Kp", "Kd", "ratio", "r_drum")
-"""The MotorDrive FMU parameters `drive_start_values` sets or reads."""
-DRIVE_ANGLE = "motor.phi"
-"""The MotorDrive variable whose start value puts the cable at its initial position."""
+NEEDED = {
+    "drive": ("Kp", "Kd", "x_start", "V_max", "ratio", "r_drum",
+              *(f"motor.{n}" for n in ("J", "b", "Ke", "Kt", "L", "R"))),
+    "muscle": MUSCLE_LAW,
+    "joint_drive": ("k_gear", "drive.ratio", "drive.r_drum"),
+}
+"""Per `fmus:` key, the FMU parameters the leg system sets or reads: `drive_start_values`
+and `numerics.numerical_warnings` (MotorDrive), `leg_models` (Muscle),
+`joint_drive_start_values` and `JointDriveLeg` (JointDrive)."""
+STARTED = {"joint_drive": ("drive.motor.phi", "drive.motor.w")}
+"""Per `fmus:` key, the FMU's state variables whose start values the leg system sets."""
 
 
 def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
@@ -348,45 +511,51 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     `base`, the scenario's folder), else built on demand (when out of date) into <repo>/fmus."""
     base = base or Path.cwd()
     explicit = {}
-    for key in ("drive", "muscle"):
+    for key in ("drive", "muscle", "joint_drive"):
         given = getattr(s.fmus, key)
         if given is not None:
             path = (base / given) if not Path(given).is_absolute() else Path(given)
             if not path.exists():
                 raise ModelError(("fmus", key), f"FMU file '{path}' does not exist")
+            if not path.is_file():
+                raise ModelError(("fmus", key), f"FMU file '{path}' is a folder or a device, not an .fmu file")
             explicit[key] = path
-    missing = [model for key, model in MODEL_KEYS.items() if key not in explicit]
+    wanted = (("drive", "MotorDrive"), ("muscle", "Muscle")) + (
+        (("joint_drive", "JointDrive"),) if s.actuation == "conventional" else ())
+    missing = [model for key, model in wanted if key not in explicit]
     built = {}
     if missing:
         from cosim.toolchain.builder import build_all
 
         for result in build_all(REPO / "modelica", REPO / "fmus", fmi_version=2, only=missing):
             built[result.model] = result.fmu
-    return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"])
+    joint_drive = explicit.get("joint_drive") or built.get("JointDrive")
+    return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"], joint_drive)
 
 
-def _probe(path: Path, key: str, parameters: tuple[str, ...], variables: tuple[str, ...] = ()) -> FmuComponent:
-    """The FMU of `fmus.<key>` read (not loaded), with the ``parameters`` and other
-    ``variables`` the leg system sets or reads; a broken or different FMU is a ModelError
-    at that key."""
+def _probe(path: Path, key: str) -> FmuComponent:
+    """The FMU of `fmus.<key>` read (not loaded), checked to have what the leg system sets
+    or reads (`NEEDED`, `STARTED`); a broken FMU or one of another model is a ModelError at
+    that key."""
     try:
         component = FmuComponent(path, f"probe_{key}")
     except FmuFileError as error:
         raise ModelError(("fmus", key), str(error)) from None
     found = component.variables
-    lacking = [f"parameter {n}" for n in parameters
+    lacking = [f"parameter {n}" for n in NEEDED[key]
                if n not in found or found[n].causality is not Causality.PARAMETER]
-    lacking += [f"variable {n}" for n in variables if n not in found]
+    lacking += [f"variable {n}" for n in STARTED.get(key, ()) if n not in found]
     if lacking:
         raise ModelError(("fmus", key), f"{path} is not a {MODEL_KEYS[key]} FMU: missing {', '.join(lacking)}")
     return component
 
 
-def _component_key(message: str) -> tuple:
-    """The `fmus:` key path of the FMU a system error is about: `fmus.drive` or
-    `fmus.muscle` if it names components of one of them only, else `fmus`."""
-    kinds = set(re.findall(r"\b(drive|muscle)_\w", message))
-    return ("fmus", *kinds) if len(kinds) == 1 else ("fmus",)
+def _component_key(message: str, keys: dict[str, str]) -> tuple:
+    """The `fmus:` key path of the FMU a system error is about: `fmus.<key>` if the
+    components it names (``keys``: component name -> `fmus:` key) are of one key only, else
+    `fmus`."""
+    named = {keys[name] for name in re.findall(r"([A-Za-z_]\w*)\.", message) if name in keys}
+    return ("fmus", *named) if len(named) == 1 else ("fmus",)
 
 
 def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> None:
@@ -404,6 +573,10 @@ def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> Non
                                           f"[{low}, {high}]{unit}")
 
 
+ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
+"""An adaptive leg run also watches the hip position."""
+
+
 @dataclass
 class Built:
     system: System
@@ -411,17 +584,37 @@ class Built:
     events: list
     outputs: tuple[str, ...]
     models: Models
+    warnings: list = field(default_factory=list)
+    """(YAML key path, message) of each reason to distrust the results (`numerics`); the
+    loader turns them into 'file:line: key: message' lines."""
+    watch: tuple[str, ...] = ADAPTIVE_WATCH
+
+    @property
+    def fmu_files(self) -> dict[str, Path]:
+        return {"drive": self.models.drive, "muscle": self.models.muscle}
 
 
-def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, float]) -> dict[str, float]:
+def drive_start_values(s: Scenario, muscle: str, x0: float) -> dict[str, float]:
     """MotorDrive start values of one muscle: gains in SI, the scenario's overrides, and the
-    motor angle that puts the cable at x0 (m); ``defaults`` are the FMU's parameter values."""
+    cable's start position ``x_start`` = x0 (m)."""
     g = s.gains_of(muscle)
     values = {"Kp": g.Kp * GAIN_SI, "Kd": g.Kd * GAIN_SI}
     values.update(s.motor)
-    ratio = values.get("ratio", defaults["ratio"])
-    r_drum = values.get("r_drum", defaults["r_drum"])
-    values[DRIVE_ANGLE] = x0 * ratio / r_drum
+    values["x_start"] = x0
+    return values
+
+
+def joint_drive_start_values(s: Scenario, x0: float, v0: float, defaults: dict[str, float]) -> dict[str, float]:
+    """JointDrive start values: the scenario's `motor:` overrides on its inner drive
+    (drive.<name>), its `joint_drive:` overrides, and the rotor angle and speed putting the
+    gear output at x0 (rad) moving at v0 (rad/s), the references at the start, so that the
+    drive starts delivering the commanded torque; ``defaults`` are the FMU's parameter values."""
+    values = {f"drive.{k}": v for k, v in s.motor.items()}
+    values.update(s.joint_drive)
+    ratio = values.get("drive.ratio", defaults["drive.ratio"])
+    r_drum = values.get("drive.r_drum", defaults["drive.r_drum"])
+    values["drive.motor.phi"] = x0 * ratio / r_drum
+    values["drive.motor.w"] = v0 * ratio / r_drum
     return values
 
 
@@ -435,28 +628,44 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     """The engine System, events and recorded outputs of scenario `s`. Raises ModelError
     (with the YAML key path) for a parameter or output the models do not have."""
     models = fmu_paths(s, base)
-    probe = _probe(models.drive, "drive", DRIVE_PARAMETERS, (DRIVE_ANGLE,))
+    probe = _probe(models.drive, "drive")
     _check_parameters(probe, s.motor, "motor")
-    muscle_probe = _probe(models.muscle, "muscle", MUSCLE_LAW)
+    muscle_probe = _probe(models.muscle, "muscle")
     _check_parameters(muscle_probe, s.muscle, "muscle")
+    muscle_defaults = {name: v.start for name, v in muscle_probe.variables.items()}
+    joint_probe = joint_defaults = None
+    if s.actuation == "conventional":
+        joint_probe = _probe(models.joint_drive, "joint_drive")
+        _check_parameters(joint_probe, s.joint_drive, "joint_drive")
+        _check_parameters(joint_probe, {f"drive.{k}": v for k, v in s.motor.items()}, "motor")
+        joint_defaults = {name: v.start for name, v in joint_probe.variables.items()}
     try:
-        leg = LegComponent(s, {name: v.start for name, v in muscle_probe.variables.items()})
+        if joint_probe:
+            leg = JointDriveLeg(s, muscle_defaults, s.joint_drive.get("k_gear", joint_defaults["k_gear"]))
+        elif s.stiffness_control is not None:
+            leg = StiffnessControlledLeg(s, muscle_defaults)
+        else:
+            leg = LegComponent(s, muscle_defaults)
     except UnreachableError as error:
         raise ModelError(("gait",), str(error)) from None
     except ValueError as error:  # a leg, gait or control parameter the leg model rejects
         key = next((k for name, k in REJECTING_MODELS.items() if name in str(error)), ())
         raise ModelError(key, str(error)) from None
+    out_of_reach = leg.controller.first_unreachable(s.simulation.stop_time)
+    if out_of_reach is not None:
+        t, error = out_of_reach
+        raise ModelError(("gait",), f"{error} at t = {t:.4g} s of the plan (the run goes to "
+                         f"simulation.stop_time {s.simulation.stop_time:g} s)")
     x0 = leg.initial_cable_positions()
     components: list = [leg]
     connections: list[Connection] = []
-    defaults = {name: v.start for name, v in probe.variables.items()}
     for j in range(s.legs):
         p = leg_prefix(s, j)
         for k, m in enumerate(s.used_muscles):
             tag = muscle_tag(s, j, m)
             drive, muscle = f"drive_{tag}", f"muscle_{tag}"
             components.append(FmuComponent(models.drive, drive,
-                                           drive_start_values(s, m, float(x0[j, k]), defaults)))
+                                           drive_start_values(s, m, float(x0[j, k]))))
             components.append(FmuComponent(models.muscle, muscle, dict(s.muscle)))
             connections += [
                 Connection(f"leg.{p}x_ref_{m}", f"{drive}.x_ref"),
@@ -468,13 +677,27 @@ def build(s: Scenario, base: Path | None = None) -> Built:
                 Connection(f"{muscle}.f", f"leg.{p}f_{m}"),
                 Connection(f"{muscle}.f_motor", f"{drive}.f_load"),
             ]
+    if joint_probe:
+        for jn, (x0, v0) in zip(driven_joints(s), leg.initial_drive_references().T):
+            drive = f"drive_{jn}"
+            components.append(FmuComponent(models.joint_drive, drive,
+                                           joint_drive_start_values(s, float(x0), float(v0), joint_defaults)))
+            connections += [
+                Connection(f"leg.q_ref_{jn}", f"{drive}.q_ref"),
+                Connection(f"leg.w_ref_{jn}", f"{drive}.w_ref"),
+                Connection(f"leg.q_{jn}", f"{drive}.q_joint"),
+                Connection(f"leg.qd_{jn}", f"{drive}.w_joint"),
+                Connection(f"{drive}.tau", f"leg.tau_drive_{jn}"),
+            ]
+    fmu_keys = {c.name: key for c in components if isinstance(c, FmuComponent)
+                for key, path in vars(models).items() if path is not None and c.path == path}
     try:
         system = System(components, connections)
     except ConnectionCheckError as error:  # FMUs whose variables do not fit the leg system
-        raise ModelError(_component_key(str(error)), str(error)) from None
+        raise ModelError(_component_key(str(error), fmu_keys), str(error)) from None
     loose = [v for v in system.unconnected_inputs() if not v.startswith("leg.F_ext_")]
     if loose:
-        raise ModelError(_component_key(" ".join(loose)), f"inputs left unconnected: {', '.join(loose)}")
+        raise ModelError(_component_key(" ".join(loose), fmu_keys), f"inputs left unconnected: {', '.join(loose)}")
     outputs = s.outputs if s.outputs is not None else default_outputs(s)
     names = {c.name: c for c in components}
     for i, ref in enumerate(outputs):
@@ -486,15 +709,19 @@ def build(s: Scenario, base: Path | None = None) -> Built:
             known = [n for n, v in names[comp].variables.items() if v.causality is not Causality.LOCAL or comp == "leg"]
             raise ModelError(("outputs", i), f"'{ref}': component '{comp}' has no variable '{var}' "
                              f"(it has: {', '.join(known)})")
-    return Built(system, leg, push_events(s), tuple(outputs), models)
+    defaults = {name: v.start for name, v in probe.variables.items()}
+    return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults))
 
 
 def default_outputs(s: Scenario) -> tuple[str, ...]:
     """Figures 5-10: joint angles (actual, planned), joint torques (asked, delivered by the
     muscles), muscle torques T1..T5, force references and forces, cable references and
-    positions, voltages, currents, slack flags, stretch, hip (actual, planned), external force."""
-    out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.F_ext_x", "leg.F_ext_z",
-           "leg.stance_leg"]
+    positions, voltages, currents, slack flags, stretch, hip (actual, planned, distance),
+    external force; the stance leg's ankle force and centre of pressure."""
+    out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.hip_deviation",
+           "leg.F_ext_x", "leg.F_ext_z", "leg.stance_leg"]
+    if s.legs == 1:
+        out += ["leg.ankle_Fx", "leg.ankle_Fz", "leg.cop_x"]
     for j in range(s.legs):
         p = leg_prefix(s, j)
         out.append(f"leg.{p}phase")
@@ -508,24 +735,14 @@ def default_outputs(s: Scenario) -> tuple[str, ...]:
             out += [f"leg.{p}f_ref_{m}", f"muscle_{tag}.f", f"leg.{p}x_ref_{m}", f"drive_{tag}.x",
                     f"leg.{p}x_joint_{m}", f"drive_{tag}.V", f"drive_{tag}.V_demand", f"drive_{tag}.i",
                     f"muscle_{tag}.stretch", f"muscle_{tag}.slack"]
+        if s.stiffness_control is not None:
+            out += [f"leg.{name}" for name in StiffnessControlledLeg.OUTPUTS]
+        for jn in driven_joints(s):
+            out += [f"leg.{p}q_ref_{jn}", f"drive_{jn}.q_out", f"drive_{jn}.tau", f"drive_{jn}.V",
+                    f"drive_{jn}.V_demand", f"drive_{jn}.i"]
     return tuple(out)
 
 
-ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
-
-
 def algorithm(s: Scenario, one_thread: bool = False):
-    """The engine algorithm of the scenario; an adaptive run also watches the hip position.
-    ``one_thread``: no second thread steps FMUs while the leg steps (a sweep's runs already
-    fill the cores)."""
-    sim = s.simulation
-    it = Iteration(sim.iterations.tolerance, sim.iterations.max_iterations) if sim.iterations else None
-    if sim.algorithm == "jacobi":
-        base = Jacobi(extrapolation_order=sim.extrapolation, iteration=it, one_thread=one_thread)
-    else:
-        base = GaussSeidel(extrapolation_order=sim.extrapolation, iteration=it)
-    if sim.adaptive is None:
-        return base
-    a = sim.adaptive
-    return Adaptive(base=base, absolute_tolerance=a.absolute_tolerance, relative_tolerance=a.relative_tolerance,
-                    max_step=a.max_step, per_unit_step=False, watch=ADAPTIVE_WATCH)
+    """The engine algorithm of the leg scenario (`systems.engine_algorithm`, watching the hip)."""
+    return engine_algorithm(s.simulation, one_thread, ADAPTIVE_WATCH)

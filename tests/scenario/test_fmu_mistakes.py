@@ -68,11 +68,15 @@ def test_a_broken_fmu_is_one_line_naming_file_and_fault(fmu_dirs, tmp_path, caps
     assert not out.exists()
 
 
+DRIVE_NEEDS = ("missing parameter Kp, parameter Kd, parameter x_start, parameter V_max, parameter ratio, "
+               "parameter r_drum, parameter motor.J, parameter motor.b, parameter motor.Ke, parameter motor.Kt, "
+               "parameter motor.L, parameter motor.R")
+
+
 @pytest.mark.parametrize("key, given, needs", [
     ("muscle", "MotorDrive", "missing parameter K, parameter K3, parameter K_tendon"),
-    ("drive", "Muscle", "missing parameter Kp, parameter Kd, parameter ratio, parameter r_drum, "
-                        "variable motor.phi"),
-    ("drive", "DCMotor", "missing parameter Kp, parameter Kd, parameter ratio, parameter r_drum"),
+    ("drive", "Muscle", DRIVE_NEEDS),
+    ("drive", "DCMotor", DRIVE_NEEDS),  # its J, b, ... are not the drive's motor.J, motor.b, ...
 ])
 def test_a_valid_fmu_of_another_model_is_named_at_its_key(fmu_dirs, tmp_path, capsys, key, given, needs):
     fmu = fmu_dirs[2] / f"{given}.fmu"
@@ -100,7 +104,7 @@ def test_a_failed_library_load_names_the_cause_and_leaves_no_trace(fmu_dirs, tmp
     assert main(["run", "-q", str(scenario), "-o", "r.csv"]) == 1
     err = _one_line_error(capsys, "run")
     assert "failed in instantiate" in err and "Muscle.so" in err and "file too short" in err
-    assert "partial results" not in err and "no results; the run is described in r.csv.json" in err
+    assert "partial results" not in err and "nothing recorded; the run is described in r.csv.json" in err
     assert Path.cwd() == work and (work / "r.csv.json").is_file() and not (work / "r.csv").exists()
     assert list(scratch.iterdir()) == []
 
