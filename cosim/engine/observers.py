@@ -1,14 +1,16 @@
 """Observers: notified by the execution after each step; they never sit in stepping code.
 
 ``Recorder`` samples chosen variables every n completed steps and hands rows to sinks (``CsvWriter``,
-``Table``); ``ProgressBar`` shows progress with tqdm. A row is a float64 array, or an object
-array (floats, ``str``, ``bytes``) when a STRING or BINARY variable is recorded.
+``Table``); ``Statistics`` accumulates extremes, RMS and time with flags set without
+keeping samples; ``ProgressBar`` shows progress with tqdm. A recorded row is a float64
+array, or an object array (floats, ``str``, ``bytes``) when a STRING or BINARY variable is
+recorded.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, TextIO
@@ -74,8 +76,43 @@ class _Probe:
     values: np.ndarray
     columns: np.ndarray
     objects: object = None
-    """The handle of the component's recorded STRING / BINARY variables (None: none)."""
+    """The handle of the component's STRING / BINARY variables (None: none)."""
     object_columns: np.ndarray | None = None
+
+
+def _probes(system: System, variables: Sequence[str], first_column: int = 0) -> list[_Probe]:
+    """Probes reading ``variables`` ("component.variable") into the columns ``first_column``,
+    ``first_column + 1``, ... of a row, one probe (one get call, and one for its STRING /
+    BINARY variables) per component."""
+    grouped: dict[str, list[tuple[int, str, bool]]] = {}
+    for column, reference in enumerate(variables, start=first_column):
+        _, variable = system.variable(reference)
+        grouped.setdefault(VariableRef.parse(reference).component, []).append(
+            (column, variable.name, variable.type.numeric))
+    probes = []
+    for name, entries in grouped.items():
+        component = system.components[system.position(name)]
+        numbers = [(column, variable) for column, variable, numeric in entries if numeric]
+        objects = [(column, variable) for column, variable, numeric in entries if not numeric]
+        values = np.zeros(len(numbers))
+        probes.append(_Probe(
+            component=component,
+            handle=component.resolve([variable for _, variable in numbers], values),
+            values=values,
+            columns=np.array([column for column, _ in numbers], dtype=np.intp),
+            objects=component.resolve_objects([variable for _, variable in objects]) if objects else None,
+            object_columns=np.array([column for column, _ in objects], dtype=np.intp),
+        ))
+    return probes
+
+
+def _read(probes: list[_Probe], row: np.ndarray) -> None:
+    for probe in probes:
+        probe.component.get(probe.handle, probe.values)
+        row[probe.columns] = probe.values
+        if probe.objects is not None:
+            for column, value in zip(probe.object_columns, probe.component.get_objects(probe.objects)):
+                row[column] = value
 
 
 class Recorder:
@@ -102,29 +139,12 @@ class Recorder:
     def simulation_started(self, run: RunInfo) -> None:
         self.units = {"time": "s"}
         self.types = {"time": VariableType.REAL}
-        grouped: dict[str, list[tuple[int, str, bool]]] = {}
-        for column, reference in enumerate(self.variables, start=1):
+        for reference in self.variables:
             _, variable = run.system.variable(reference)
-            self.units[reference] = variable.unit
-            self.types[reference] = variable.type
-            component = VariableRef.parse(reference).component
-            grouped.setdefault(component, []).append((column, variable.name, variable.type.numeric))
-        self._probes = []
-        for name, entries in grouped.items():
-            component = run.system.components[run.system.position(name)]
-            numbers = [(c, v) for c, v, numeric in entries if numeric]
-            objects = [(c, v) for c, v, numeric in entries if not numeric]
-            values = np.zeros(len(numbers))
-            self._probes.append(_Probe(
-                component=component,
-                handle=component.resolve([variable for _, variable in numbers], values),
-                values=values,
-                columns=np.array([column for column, _ in numbers], dtype=np.intp),
-                objects=component.resolve_objects([v for _, v in objects]) if objects else None,
-                object_columns=np.array([column for column, _ in objects], dtype=np.intp),
-            ))
-        has_objects = any(probe.objects is not None for probe in self._probes)
-        self._row = np.zeros(len(self.columns), dtype=object if has_objects else np.float64)
+            self.units[reference], self.types[reference] = variable.unit, variable.type
+        self._probes = _probes(run.system, self.variables, first_column=1)
+        numeric = all(t.numeric for t in self.types.values())
+        self._row = np.zeros(len(self.columns), dtype=np.float64 if numeric else object)
         self._last_step = run.step_count
         self._count = 0
         for sink in self._sinks:
@@ -137,13 +157,7 @@ class Recorder:
             return
         row = self._row
         row[0] = time
-        for probe in self._probes:
-            probe.component.get(probe.handle, probe.values)
-            row[probe.columns] = probe.values
-            if probe.objects is not None:
-                for column, value in zip(probe.object_columns,
-                                         probe.component.get_objects(probe.objects)):
-                    row[column] = value
+        _read(self._probes, row)
         for sink in self._sinks:
             sink.write(row)
 
@@ -245,6 +259,95 @@ class Table:
     def column(self, variable: str) -> np.ndarray:
         """Recorded values of ``variable`` ("component.variable")."""
         return np.array([row[self.columns.index(variable)] for row in self._rows])
+
+
+@dataclass(frozen=True)
+class SignalStatistics:
+    """One variable over a run: extremes with the time they were reached (s), peak |x| and
+    RMS (each sample held until the next). NaN samples are skipped by the extremes."""
+
+    minimum: float
+    time_of_minimum: float
+    maximum: float
+    time_of_maximum: float
+    peak: float
+    rms: float
+
+
+class Statistics:
+    """Running statistics of ``variables`` ("component.variable") over the completed steps
+    (the initial values included), without keeping the samples:
+
+    - per variable a `SignalStatistics`;
+    - per named group of ``flags`` (variables read as set when > 0.5) the time (s) during
+      which any of them is set (`flag_times`);
+    - ``constants``: variables read once after the initialisation (e.g. parameters).
+
+    A sample at t_k stands for the interval [t_k, t_k+1) (the last one for none), so
+    times and RMS cover the run's length ``duration`` (s).
+    """
+
+    def __init__(self, variables: Sequence[str], flags: Mapping[str, Sequence[str]] | None = None,
+                 constants: Sequence[str] = ()) -> None:
+        flags = dict(flags or {})
+        self.variables = tuple(dict.fromkeys([*variables, *(v for group in flags.values() for v in group)]))
+        position = {v: k for k, v in enumerate(self.variables)}
+        self._groups = {name: np.array([position[v] for v in group], dtype=np.intp) for name, group in flags.items()}
+        self._constant_names = tuple(constants)
+        self.constants: dict[str, float] = {}
+        self.duration = 0.0
+
+    def simulation_started(self, run: RunInfo) -> None:
+        n = len(self.variables)
+        for reference in (*self.variables, *self._constant_names):
+            if not run.system.variable(reference)[1].type.numeric:
+                raise ConfigurationError(f"statistics of '{reference}': it is "
+                                         f"{run.system.variable(reference)[1].type.value}, not a number")
+        self._probes = _probes(run.system, self.variables)
+        self._row, self._previous = np.zeros(n), np.zeros(n)
+        self._minimum, self._maximum = np.full(n, np.inf), np.full(n, -np.inf)
+        self._time_of_minimum, self._time_of_maximum = np.zeros(n), np.zeros(n)
+        self._peak, self._square = np.zeros(n), np.zeros(n)
+        self._flag_time = np.zeros(len(self._groups))
+        self._time: float | None = None
+        self.duration = 0.0
+        values = np.zeros(len(self._constant_names))
+        _read(_probes(run.system, self._constant_names), values)
+        self.constants = dict(zip(self._constant_names, values.tolist()))
+
+    def step_completed(self, step: int, time: float) -> None:
+        row, previous = self._previous, self._row  # swap: the last sample becomes the previous
+        self._row, self._previous = row, previous
+        _read(self._probes, row)
+        if self._time is not None:
+            dt = time - self._time
+            self.duration += dt
+            self._square += dt * previous * previous
+            for k, group in enumerate(self._groups.values()):
+                if np.any(previous[group] > 0.5):
+                    self._flag_time[k] += dt
+        self._time = time
+        lower, higher = row < self._minimum, row > self._maximum
+        self._minimum[lower], self._time_of_minimum[lower] = row[lower], time
+        self._maximum[higher], self._time_of_maximum[higher] = row[higher], time
+        np.fmax(self._peak, np.abs(row), out=self._peak)
+
+    def simulation_finished(self, time: float) -> None:
+        pass
+
+    def simulation_aborted(self, time: float, reason: str) -> None:
+        pass
+
+    def flag_times(self) -> dict[str, float]:
+        """Per flag group the time (s) during which any of its variables was set."""
+        return dict(zip(self._groups, self._flag_time.tolist()))
+
+    def result(self) -> dict[str, SignalStatistics]:
+        """Per variable its statistics so far (RMS 0 before any step)."""
+        rms = np.sqrt(self._square / self.duration) if self.duration > 0 else np.zeros_like(self._square)
+        return {name: SignalStatistics(*(float(a[k]) for a in (self._minimum, self._time_of_minimum, self._maximum,
+                                                                 self._time_of_maximum, self._peak, rms)))
+                for k, name in enumerate(self.variables)}
 
 
 class ProgressBar:
