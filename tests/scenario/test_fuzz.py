@@ -8,7 +8,6 @@ import math
 import shutil
 import subprocess
 import sys
-from datetime import timedelta
 from pathlib import Path
 
 import pytest
@@ -23,7 +22,9 @@ from cosim.sweep import load
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
 SWEEPS = sorted((ROOT / "scenarios" / "sweeps").glob("*.yaml"))
-FUZZ = settings(max_examples=150, deadline=timedelta(seconds=5), derandomize=True, database=None,
+# No deadline: on a shared machine one example can take seconds (the first builds the FMUs), and a
+# timing bound would make the test flaky; the dedicated tests bound the slow inputs (alias bomb, FIFO).
+FUZZ = settings(max_examples=150, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 HOSTILE = st.one_of(
