@@ -5,7 +5,9 @@ Concepts, one module each, after libcosim:
 - **components** (``component``, ``fmu``): slaves behind one protocol, ``Component``.
   FMI 2.0/3.0 Co-Simulation FMUs (``FmuComponent``) and Python models
   (``PythonComponent``) expose their ``Variable``s, resolve names to handles once, and
-  get/set values through preallocated float64 arrays; they can save and restore state.
+  get/set values through preallocated float64 arrays (every numeric FMI type, converted
+  exactly; ``VariableType``), STRING / BINARY values as Python objects
+  (``resolve_objects``); they can save and restore state.
 - **system** (``system``): components plus ``Connection``s from an output to an input,
   written ``"component.variable"`` and checked when the ``System`` is built (existence,
   causality, type, unit). ``System.unconnected_inputs()`` lists what no connection drives.
@@ -14,7 +16,8 @@ Concepts, one module each, after libcosim:
   (strong) coupling (``Iteration``); ``Adaptive(base=Jacobi() | GaussSeidel(),
   absolute_tolerance=...)`` for error-controlled communication steps.
 - **exchange** (``exchange``): the exchange of values: sample buffer, gather,
-  extrapolation, input derivatives.
+  extrapolation (of float inputs; discrete ones are held), input derivatives;
+  ``ObjectExchange`` for STRING / BINARY connections.
 - **coupling** (``coupling``): the stepping strategies, Jacobi and Gauss-Seidel passes and
   iteration, on the exchange.
 - **adaptive** (``adaptive``): step doubling (one step of H against two of H/2 from saved

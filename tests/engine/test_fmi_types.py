@@ -375,3 +375,13 @@ def test_extrapolation_holds_discrete_inputs(test_fmus):
     np.testing.assert_array_equal(extrapolated.column("a.int_out"), held.column("a.int_out"))
     assert held.column("a.int_out")[-1] == 1 + 2 * round(STOP / STEP)
     assert not np.array_equal(extrapolated.column("a.real_out"), held.column("a.real_out"))
+
+
+def test_statistics_refuse_strings(test_fmus):
+    from cosim.engine.observers import Statistics
+
+    component = FmuComponent(test_fmus[2] / "typed.fmu", "m")
+    execution = Execution(System([component], []), Jacobi(), STEP, 0.0, 0.1,
+                          observers=[Statistics(["m.int_out", "m.str_out"])])
+    with pytest.raises(ConfigurationError, match="statistics of 'm.str_out': it is string"):
+        execution.run()
