@@ -155,8 +155,9 @@ class _Part:
                 f"(variable '{self.names[bad]}'); it cannot be set exactly")
 
     def check_wide(self, component: str) -> None:
-        """An Int64 / UInt64 value that a float64 does not hold exactly (one beyond 2**53 in
-        magnitude that is no multiple of a power of two large enough) is refused."""
+        """A 64-bit integer (Int64, UInt64, an FMI 3 enumeration) that a float64 does not hold
+        exactly (one beyond 2**53 in magnitude that is no multiple of a large enough power
+        of two) is refused."""
         values = self.values[self.elements]
         with np.errstate(invalid="ignore"):
             inexact = values.astype(np.float64).astype(values.dtype) != values
@@ -558,7 +559,7 @@ class FmuComponent:
             status = self._function(part.getter)(self._instance, *part.arguments)
             if status > _WARNING:
                 raise self._failure(part.getter, status)
-            if part.type in (VariableType.INT64, VariableType.UINT64):
+            if part.values.dtype.itemsize == 8 and part.values.dtype.kind in "iu":
                 part.check_wide(self.name)
             out[part.positions] = part.values[part.elements]
 
