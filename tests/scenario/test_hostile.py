@@ -97,9 +97,13 @@ def test_folder_device_and_fifo_are_not_read(tmp_path, capsys):
     assert "is not a regular file" in one_line_error(capsys, fifo, command="run")
 
 
-def test_a_folder_as_an_explicit_fmu(tmp_path, capsys):
-    path = write(tmp_path, GOOD + f"fmus:\n  drive: {tmp_path}\n")
-    assert "s.yaml:6: fmus.drive: FMU file" in one_line_error(capsys, path)
+def test_a_folder_device_or_fifo_as_an_explicit_fmu(tmp_path, capsys):
+    fifo = tmp_path / "fifo.fmu"
+    os.mkfifo(fifo)
+    for given in (tmp_path, "/dev/zero", fifo):
+        path = write(tmp_path, GOOD + f"fmus:\n  drive: {given}\n")
+        assert f"s.yaml:6: fmus.drive: FMU file '{given}' is a folder or a device, not an .fmu file" in \
+            one_line_error(capsys, path)
 
 
 def test_shipped_scenarios_still_validate(capsys):
