@@ -180,22 +180,23 @@ def _plan(c: np.ndarray, g: np.ndarray, k: int, stance: bool, t: float):
     else:
         hip = _hip(g, t)
         target, base_acceleration = _swing_target(g, k, t), (hip[4], hip[5])
-    ok = _reachable(c, target[0], target[1])
-    if not ok:  # a reachable stand-in keeps the arithmetic finite; the caller raises
+    x, z = target[0], target[1]
+    ok = _reachable(c, x, z)
+    if not ok:  # a reachable stand-in keeps the arithmetic finite; the caller raises with (x, z)
         target = (c[A_LENGTH] + c[B_LENGTH], 0.0, 0.0, 0.0, 0.0, 0.0)
     q, qd, qdd, ps = _joint_reference(c, (target[0], target[1]), (target[2], target[3]), (target[4], target[5]))
-    return ok, target[0], target[1], q, qd, qdd, ps, base_acceleration
+    return ok, x, z, q, qd, qdd, ps, base_acceleration
 
 
 @kernel
 def _feedforward(c, g, d, k, stance, t, force, T, f):
     """Muscle torques T and forces f (N) of the plan alone (no feedback) at time t (s).
-    Returns False if the plan is out of reach at t."""
-    ok, _, _, q, qd, qdd, ps, base_acceleration = _plan(c, g, k, stance, t)
+    Returns whether the plan is within reach at t, and its tip target (x, z) (m) there."""
+    ok, x, z, q, qd, qdd, ps, base_acceleration = _plan(c, g, k, stance, t)
     tau = _inverse_dynamics(c, ps, qd, qdd, force, base_acceleration)
     _muscle_torques(d, _torques(d, tau[0], tau[1]), T)
     _forces(T, d[RADIUS], d[PRETENSION:], f)
-    return ok
+    return ok, x, z
 
 
 @kernel
@@ -244,8 +245,9 @@ def _command(c, g, d, mp, gains, M, joints, k, stance, t, q, qd, fx, fz, out):
     out[TAU + j0], out[TAU + j1], out[TAU + free] = tau2[0], tau2[1], 0.0
     T_ff, ahead, behind = np.empty(5), np.empty(9), np.empty(9)
     for when, into in ((t + dt, ahead), (t - dt, behind)):
-        if not _feedforward(c, g, d, k, stance, when, force, T_ff, into):
-            return when, 0.0, 0.0
+        ok, x, z = _feedforward(c, g, d, k, stance, when, force, T_ff, into)
+        if not ok:
+            return when, x, z
     for m in range(9):
         s, total, compliance = _static(forces[m], mp)
         out[X_REF + m] = _joint_side(M, q, m) + total

@@ -1,5 +1,6 @@
 """Warnings for scenarios that run but whose results cannot be trusted: a communication step
-too coarse for the motor drives, or a parameter that leaves the system unable to act.
+too coarse for the motor drives, or a parameter that leaves the system unable to act (no
+supply voltage, no position feedback, a force limit below what the plan asks at the start).
 
 The drive criterion. Linearised (no saturation), the MotorDrive's cable take-up x = k phi,
 k = r_drum / ratio (m/rad), under V = Kp (x_ref - x) + Kd (v_ref - v) obeys the armature and
@@ -38,13 +39,26 @@ def drive_time_constant(p: dict[str, float]) -> float:
     return 1.0 / slowest if slowest > 0 else float("inf")
 
 
-def numerical_warnings(s: Scenario, drive: dict[str, float]) -> list[tuple[tuple, str]]:
+TORQUE_SHORTFALL = 0.01
+"""Part of the asked joint torque the muscles may miss at the start before a warning."""
+
+
+def numerical_warnings(s: Scenario, drive: dict[str, float],
+                       first_command: list[tuple[float, float, float]]) -> list[tuple[tuple, str]]:
     """(YAML key path, message) for each reason to distrust the run's results; `drive` is the
-    MotorDrive FMU's parameter values (name -> value, SI) before the scenario's overrides."""
+    MotorDrive FMU's parameter values (name -> value, SI) before the scenario's overrides;
+    `first_command` is, per leg, the controller's first torque error (N.m), the norm of the
+    joint torques it asks (N.m) and its largest muscle force reference (N)."""
     warnings: list[tuple[tuple, str]] = []
     params = {**drive, **s.motor}
     if params["V_max"] == 0:
         warnings.append((("motor", "V_max"), "0 V: the drives can apply no voltage, so no muscle can pull"))
+    limit = s.control.force_limit
+    for error, asked, force in first_command:
+        if error > TORQUE_SHORTFALL * asked and force >= limit * (1 - 1e-9):
+            warnings.append((("control", "force_limit"), f"{limit:g} N: the muscles cannot deliver the joint torques "
+                             f"the plan asks at the start ({error:.3g} of {asked:.3g} N.m missing at the limit)"))
+            break
     slowest: tuple[float, str] | None = None
     for muscle in s.used_muscles:
         gains = s.gains_of(muscle)

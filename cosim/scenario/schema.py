@@ -80,15 +80,16 @@ def default_gains(muscle: str) -> Gains:
 
 
 class LegSettings(_Model):
-    """Leg geometry and masses (paper Table 3); see cosim.leg.LegParameters."""
+    """Leg geometry and masses (paper Table 3); see cosim.leg.LegParameters. The upper
+    bounds only keep the arithmetic finite (a 1e300 m thigh overflows its inertia)."""
 
-    m1: Number = Field(2.0, gt=0, description="Thigh mass, kg")
-    m2: Number = Field(2.0, gt=0, description="Shank mass, kg")
-    l1: Number = Field(0.2, gt=0, description="Thigh length, m")
-    l2: Number = Field(0.2, gt=0, description="Shank length, m")
-    r: Number = Field(0.03, gt=0, description="Pulley radius of every joint (muscle moment arm), m")
-    body_mass: Number = Field(0.0, ge=0, description="Point mass carried at the hip, kg")
-    gravity: Number = Field(9.81, ge=0, description="Gravitational acceleration, m/s^2")
+    m1: Number = Field(2.0, gt=0, le=1000, description="Thigh mass, kg")
+    m2: Number = Field(2.0, gt=0, le=1000, description="Shank mass, kg")
+    l1: Number = Field(0.2, gt=0, le=10, description="Thigh length, m")
+    l2: Number = Field(0.2, gt=0, le=10, description="Shank length, m")
+    r: Number = Field(0.03, gt=0, le=1, description="Pulley radius of every joint (muscle moment arm), m")
+    body_mass: Number = Field(0.0, ge=0, le=10_000, description="Point mass carried at the hip, kg")
+    gravity: Number = Field(9.81, ge=0, le=100, description="Gravitational acceleration, m/s^2")
 
 
 class GaitSettings(_Model):
@@ -109,7 +110,7 @@ class ControlSettings(_Model):
     kd: Number = Field(40.0, ge=0, description="Velocity gain, 1/s")
     force_limit: Number = Field(2000.0, gt=0, description="Largest muscle force the distribution may ask, N")
     rest_length: Number = Field(0.1, gt=0, description="Muscle rest length; a longer spring stretch is reported, m")
-    rate_step: Number = Field(1e-3, gt=0, description="Time step of the central difference giving the force-reference "
+    rate_step: Number = Field(1e-3, gt=0, le=0.01, description="Time step of the central difference giving the force-reference "
                              "rate (for the cable velocity reference), s; independent of the communication step so "
                              "that runs at different steps co-simulate the same controller")
 

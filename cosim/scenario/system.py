@@ -17,6 +17,7 @@ The external force inputs leg.F_ext_x / F_ext_z are driven by engine events only
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -282,6 +283,10 @@ class LegComponent(PythonComponent):
         self._publish(t0)
         self._start = self.values.copy()
 
+    def initial(self, name: str) -> float:
+        """The value of output `name` at the start time (the controller's first command)."""
+        return float(self._start[self.index(name)])
+
     def initial_cable_positions(self) -> np.ndarray:
         """Motor cable references x0 (m) at the start time, shape (legs, used muscles)."""
         return self._start[self._x_ref]
@@ -354,18 +359,19 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"])
 
 
-def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> None:
-    """Every override names a parameter of the FMU and lies within its declared min..max."""
+def _check_parameters(component: FmuComponent, overrides: dict, *key) -> None:
+    """Every override names a parameter of the FMU and lies within its declared min..max;
+    `key` is the YAML key path of the overrides."""
     params = {n: v for n, v in component.variables.items() if v.causality is Causality.PARAMETER}
     declared = {v.name: v for v in component.model.modelVariables}
     for name, value in overrides.items():
         if name not in params:
             listing = ", ".join(f"{n} [{v.unit}]" if v.unit else n for n, v in params.items())
-            raise ModelError((key, name), f"'{name}' is not a parameter of {component.path.stem} ({listing})")
+            raise ModelError((*key, name), f"'{name}' is not a parameter of {component.path.stem} ({listing})")
         low, high = declared[name].min, declared[name].max
         if (low is not None and value < float(low)) or (high is not None and value > float(high)):
             unit = f" {params[name].unit}" if params[name].unit not in ("", "1") else ""
-            raise ModelError((key, name), f"{value}{unit} is outside {component.path.stem}.{name}'s range "
+            raise ModelError((*key, name), f"{value}{unit} is outside {component.path.stem}.{name}'s range "
                                           f"[{low}, {high}]{unit}")
 
 
@@ -405,6 +411,8 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     models = fmu_paths(s, base)
     probe = FmuComponent(models.drive, "probe_drive")
     _check_parameters(probe, s.motor, "motor")
+    for muscle, gains in s.gains.items():  # in the FMU's SI units
+        _check_parameters(probe, {"Kp": gains.Kp * GAIN_SI, "Kd": gains.Kd * GAIN_SI}, "gains", muscle)
     muscle_probe = FmuComponent(models.muscle, "probe_muscle")
     _check_parameters(muscle_probe, s.muscle, "muscle")
     try:
@@ -459,7 +467,9 @@ def build(s: Scenario, base: Path | None = None) -> Built:
             known = [n for n, v in names[comp].variables.items() if v.causality is not Causality.LOCAL or comp == "leg"]
             raise ModelError(("outputs", i), f"'{ref}': component '{comp}' has no variable '{var}' "
                              f"(it has: {', '.join(known)})")
-    return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults))
+    first_command = [(leg.initial(f"{p}torque_error"), float(np.hypot.reduce([leg.initial(f"{p}tau_{j}") for j in JOINT_NAMES])),
+                      max(leg.initial(f"{p}f_ref_{m}") for m in MUSCLES)) for p in map(partial(leg_prefix, s), range(s.legs))]
+    return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults, first_command))
 
 
 def default_outputs(s: Scenario) -> tuple[str, ...]:

@@ -16,6 +16,7 @@ from cosim.leg import (
     LegState,
     MuscleParameters,
     Phase,
+    UnreachableError,
     chains,
 )
 from cosim.leg.muscles import TORQUE_MAP, moment_arms
@@ -181,3 +182,19 @@ def test_controller_equals_the_straightforward_computation(method, legs):
             saturated += cmd.report.torque_error > 1e-9
     if method == "qp":  # both the exact split and the out-of-reach fallback were met
         assert 0 < saturated
+
+
+def test_out_of_reach_names_the_planned_target():
+    """A plan point out of reach is reported with the target the plan asked for (here the hip
+    of the one-step stance plan extrapolated to 1.5 s: x = -L/2 + L t / T, z = H), not with
+    the stand-in that keeps the kernel's arithmetic finite. First at t, then at t + rate_step."""
+    gait = GaitParameters(step_length=0.1, step_period=1.0, n_steps=1, hip_height=0.394)
+    ctl = Controller(LegParameters(), gait, ControlParameters(), legs=1)
+    stand = LegState(np.array([0.1, 0.3, np.pi / 2 - 0.4]), np.zeros(3))
+    edge = (np.sqrt(0.4**2 - 0.394**2) + 0.05) / 0.1  # s: the hip leaves the 0.4 m reach
+    for t, x in ((1.5, -0.05 + 0.1 * 1.5), (edge - 5e-4, -0.05 + 0.1 * (edge + 5e-4))):
+        with pytest.raises(UnreachableError, match=rf"stance leg: target \({x:.4f}, 0\.3940\) m is at"):
+            ctl(t, [stand])
+    assert ctl.first_unreachable(1.0) is None
+    t, error = ctl.first_unreachable(1.5)
+    assert edge <= t < edge + 1.5 / 200 and "stance leg: target" in str(error)  # sampled 200 times per 1 s step

@@ -56,6 +56,10 @@ CASES = [
     ("plan out of reach mid-run", "name: t\nleg: walking\nleg_parameters: {l1: 0.25, l2: 0.15}\ngait: {clearance: 0.33}\n"
      "simulation: {stop_time: 2.0}\n", "s.yaml:4: gait: swing leg: target (-0.0240, -0.0950) m is at 0.0980 m from the hip, "
      "outside the reach [0.1000, 0.4000] m at t = 0.205 s"),
+    ("overflowing leg", GOOD + "leg_parameters: {l1: 1e300}\n", "s.yaml:5: leg_parameters.l1: 1e+300 must be <= 10"),
+    ("gain beyond the drive", GOOD + "gains: {e2: {Kp: 1e300, Kd: 1}}\n",
+     "s.yaml:5: gains.e2.Kp: 1e+303 V/m is outside MotorDrive.Kp's range [0.0, 10000000.0] V/m"),
+    ("rate step beyond the plan", GOOD + "control: {rate_step: 1e300}\n", "control.rate_step: 1e+300 must be <= 0.01"),
     ("absolute name", GOOD.replace("name: t", "name: /tmp/evil"), "s.yaml:1: name: '/tmp/evil': must be a plain file name"),
     ("climbing name", GOOD.replace("name: t", "name: ../../x"), "name: '../../x': must be a plain file name"),
     ("empty name", GOOD.replace("name: t", "name: ''"), "name: '': must be a plain file name"),

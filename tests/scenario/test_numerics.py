@@ -78,3 +78,13 @@ def test_shipped_scenarios_draw_no_warning(capsys):
     for path in sorted((ROOT / "scenarios").glob("*.yaml")):
         assert main(["validate", str(path)]) == 0
         assert "warning" not in capsys.readouterr().err
+
+
+def test_a_force_limit_the_plan_cannot_live_with_warns(tmp_path, capsys):
+    """With a force limit of 1e-300 N the muscles deliver nothing: the whole asked torque is missing."""
+    path, lines = warnings_of(capsys, tmp_path, "name: t\ncontrol: {force_limit: 1e-300}\n")
+    assert len(lines) == 1 and lines[0].startswith(f"cosim validate: warning: {path}:2: control.force_limit: 1e-300 N: "
+                                                   "the muscles cannot deliver the joint torques the plan asks")
+    missing, asked = lines[0].split("(")[1].split(" N.m")[0].split(" of ")
+    assert missing == asked
+    assert warnings_of(capsys, tmp_path, "name: t\ncontrol: {force_limit: 50}\n")[1] == []
