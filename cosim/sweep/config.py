@@ -255,6 +255,9 @@ def combinations(sweep: Sweep, doc) -> list[dict[str, Any]]:
         discrete = axis.values() if isinstance(axis, Range) else list(axis)
         if discrete is not None and not discrete:
             raise doc.error(("axes", key), "has no values")
+        if discrete is None and not axis.start <= axis.stop:
+            raise doc.error(("axes", key, "stop"), f"{axis.stop} is below start {axis.start}: "
+                            "a random draw needs start <= stop")
         for run in runs:
             if discrete is None:
                 run[key] = float(f"{rng.uniform(axis.start, axis.stop):.12g}")

@@ -89,6 +89,12 @@ def run_task(task: dict) -> dict:
 TRACKER_QUIET = "ignore::UserWarning:multiprocessing.resource_tracker"
 
 
+class SchedulerError(UserError):
+    """A Dask scheduler address that does not answer or is not an address (exit code 2)."""
+
+    exit_code = 2
+
+
 class SweepInterrupted(UserError):
     """Ctrl-C (exit code 130) or SIGTERM (143) during a sweep; the summary of what finished is written."""
 
@@ -220,7 +226,10 @@ def _on_dask(todo: dict[str, dict], results: dict[str, dict], scheduler: str | N
     cluster = None
     with ExitStack() as stack:
         if scheduler:
-            client = stack.enter_context(Client(scheduler))
+            try:
+                client = stack.enter_context(Client(scheduler))
+            except (OSError, ValueError) as error:  # unreachable, or not an address
+                raise SchedulerError(f"scheduler {scheduler}: {' '.join(str(error).split())}") from None
         else:
             # A worker killed mid-run leaves its semaphores to multiprocessing's resource tracker,
             # which frees them and says so on stderr; the tracker takes this process's -W options.

@@ -99,6 +99,8 @@ MISTAKES = [
     (HEAD + "axes:\n  muscle.K: [1]\n  muscle.K: [2]\n", 4, "axes.muscle.K: key given twice (also on line 3)"),
     (HEAD + "name: ../../elsewhere\naxes:\n  muscle.K: [1]\n", 2, "name: '../../elsewhere': must be a plain file name"),
     ("base: ..\naxes:\n  muscle.K: [1]\n", 1, "base: "),
+    (HEAD + "axes:\n  muscle.K: {start: 2, stop: 1}\nmode: random\nsamples: 2\n", 3,
+     "axes.muscle.K.stop: 1.0 is below start 2.0: a random draw needs start <= stop"),
     (HEAD + "axes:\n  a: &a [x, x, x, x, x, x, x, x, x, x]\n  b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
      "  c: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b, *b]\n  d: &d [*c, *c, *c, *c, *c, *c, *c, *c, *c, *c]\n"
      "  e: [*d, *d, *d, *d, *d, *d, *d, *d, *d, *d]\n", 7, "more than 20000 values once aliases are expanded"),
@@ -123,3 +125,10 @@ def test_a_mistake_in_the_base_scenario_names_the_base_file(write_sweep, tmp_pat
     path = write_sweep("base: ../bad.yaml\naxes:\n  muscle.K: [1]\n")
     with pytest.raises(ScenarioError, match=r"bad\.yaml:3: simulation\.algorithm: 'jakobi' is not one of"):
         load(path)
+
+
+def test_a_scheduler_that_is_not_an_address_is_one_line(write_sweep, tmp_path, capsys):
+    path = write_sweep(HEAD + "axes:\n  muscle.K: [30000]\n")
+    assert main(["sweep", str(path), "-o", str(tmp_path / "out"), "-q", "--scheduler", "nonsense"]) == 2
+    err = capsys.readouterr().err
+    assert err == "cosim sweep: error: scheduler nonsense: missing port number in address 'nonsense'\n"
