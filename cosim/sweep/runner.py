@@ -209,7 +209,9 @@ def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = No
         _remove_partial_files(plan.runs_dir, todo.keys() - results.keys())
     table = summary_table(plan, results, stopped=stopped is not None)
     summary = plan.output / "summary.csv"
-    table.to_csv(summary, index=False)
+    partial = summary.with_name(f".summary.csv.{os.getpid()}.tmp")  # renamed into place: never half-written
+    table.to_csv(partial, index=False)
+    os.replace(partial, summary)
     if stopped is not None:
         terminated = isinstance(stopped, (Terminated, RunTerminated))
         finished = sum(1 for r in results.values() if not r.get("reused"))
