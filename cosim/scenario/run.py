@@ -2,7 +2,8 @@
 
 The sidecar ``<csv>.json`` holds the validated scenario, the SHA-256 of the scenario file,
 tool and dependency versions, the algorithm, step, units per column, wall time, real-time
-factor (simulated s per wall-clock s) and ``status``: "completed" or "ended early: ...".
+factor (simulated s per wall-clock s), ``status``: "completed" or "ended early: ...", and
+``health`` (`health.summary`: how physical the run was, its warnings).
 It is written whether the run completes or not; the partial CSV stays.
 
 Both files are written under temporary names in the output's folder and renamed into place
@@ -30,8 +31,10 @@ import cosim
 from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ProgressBar, Recorder
 from cosim.errors import Terminated, UserError
 
+from . import health
 from .loader import load_built
-from .system import REPO, algorithm
+from .system import REPO
+from .systems import engine_algorithm
 
 PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
 
@@ -104,7 +107,7 @@ def check_output(csv: Path, inputs: Iterable[Path]) -> None:
 def run_inputs(scenario_file: Path, built) -> list[Path]:
     """Files a run reads and must never overwrite: the scenario, its FMUs and every
     project FMU in fmus/."""
-    return [scenario_file, Path(built.models.drive), Path(built.models.muscle), *sorted((REPO / "fmus").glob("*.fmu"))]
+    return [scenario_file, *map(Path, built.fmu_files.values()), *sorted((REPO / "fmus").glob("*.fmu"))]
 
 
 def lock_path(csv: Path) -> Path:
@@ -204,16 +207,20 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
     """Run the built scenario recording into `partial`: (sidecar content, the error that
     ended it early or None)."""
     recorder = Recorder(built.outputs, [CsvWriter(partial, flush_every=100)], every=scenario.simulation.record_every)
+    watched = health.watches(built.system)
+    statistics = health.observer(watched)
     sim = scenario.simulation
-    execution = Execution(built.system, algorithm(scenario, one_thread), sim.step, sim.start_time, sim.stop_time,
+    execution = Execution(built.system, engine_algorithm(sim, one_thread, built.watch), sim.step, sim.start_time,
+                          sim.stop_time,
                           events=built.events,
-                          observers=[recorder, ProgressBar(disable=None if progress is None else not progress)])
+                          observers=[recorder, statistics,
+                                     ProgressBar(disable=None if progress is None else not progress)])
     meta = {
         "scenario_file": str(scenario_file),
         "scenario_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
         "scenario": scenario.model_dump(mode="json"),
         "versions": versions(),
-        "fmus": {"drive": str(built.models.drive), "muscle": str(built.models.muscle)},
+        "fmus": {name: str(path) for name, path in built.fmu_files.items()},
         "algorithm": sim.algorithm,
         "extrapolation": sim.extrapolation,
         "iterations": sim.iterations.model_dump() if sim.iterations else None,
@@ -227,8 +234,10 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
     }
     start = time.perf_counter()
     failure: BaseException | None = None
+    coupling = None
     try:
         summary = execution.run()
+        coupling = summary.coupling
         meta["status"] = "completed"
         meta["coupling"] = {k: v for k, v in vars(summary.coupling).items() if isinstance(v, (int, float))}
         meta["coupling"]["algebraic_loops"] = [vars(loop) for loop in summary.coupling.algebraic_loops]
@@ -242,4 +251,6 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
     meta["end_time"] = end_time
     meta["wall_time_s"] = wall
     meta["real_time_factor"] = (end_time - sim.start_time) / wall if wall > 0 else None
+    if statistics.duration > 0:
+        meta["health"] = health.summary(watched, statistics, coupling)
     return meta, failure
