@@ -42,13 +42,6 @@ TOKENS = ["1e400", "-1e400", ".inf", "-.inf", ".nan", "1e-300", "0", "-0.0", "tr
           "'", '"', "\t", "\\", "\x00", "\x85", "\ufeff", "é"]
 
 
-@pytest.fixture(scope="module", autouse=True)
-def warm_up():
-    """Build the FMUs and compile the leg's kernels once, outside the examples' deadline."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        assert main(["validate", str(SCENARIOS[0])]) == 0
-
-
 def paths(node, prefix=()):
     """Every key path into a YAML data tree, its root included."""
     yield prefix
