@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -318,6 +319,10 @@ class LegComponent(PythonComponent):
         self._publish(t0)
         self._start = self.values.copy()
 
+    def initial(self, name: str) -> float:
+        """The value of output `name` at the start time (the controller's first command)."""
+        return float(self._start[self.index(name)])
+
     def initial_cable_positions(self) -> np.ndarray:
         """Motor cable references x0 (m) at the start time, shape (legs, used muscles)."""
         return self._start[self._x_ref]
@@ -558,18 +563,19 @@ def _component_key(message: str, keys: dict[str, str]) -> tuple:
     return ("fmus", *named) if len(named) == 1 else ("fmus",)
 
 
-def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> None:
-    """Every override names a parameter of the FMU and lies within its declared min..max."""
+def _check_parameters(component: FmuComponent, overrides: dict, *key) -> None:
+    """Every override names a parameter of the FMU and lies within its declared min..max;
+    `key` is the YAML key path of the overrides."""
     params = {n: v for n, v in component.variables.items() if v.causality is Causality.PARAMETER}
     declared = {v.name: v for v in component.model.modelVariables}
     for name, value in overrides.items():
         if name not in params:
             listing = ", ".join(f"{n} [{v.unit}]" if v.unit else n for n, v in params.items())
-            raise ModelError((key, name), f"'{name}' is not a parameter of {component.path.stem} ({listing})")
+            raise ModelError((*key, name), f"'{name}' is not a parameter of {component.path.stem} ({listing})")
         low, high = declared[name].min, declared[name].max
         if (low is not None and value < float(low)) or (high is not None and value > float(high)):
             unit = f" {params[name].unit}" if params[name].unit not in ("", "1") else ""
-            raise ModelError((key, name), f"{value}{unit} is outside {component.path.stem}.{name}'s range "
+            raise ModelError((*key, name), f"{value}{unit} is outside {component.path.stem}.{name}'s range "
                                           f"[{low}, {high}]{unit}")
 
 
@@ -630,6 +636,8 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     models = fmu_paths(s, base)
     probe = _probe(models.drive, "drive")
     _check_parameters(probe, s.motor, "motor")
+    for muscle, gains in s.gains.items():  # in the FMU's SI units
+        _check_parameters(probe, {"Kp": gains.Kp * GAIN_SI, "Kd": gains.Kd * GAIN_SI}, "gains", muscle)
     muscle_probe = _probe(models.muscle, "muscle")
     _check_parameters(muscle_probe, s.muscle, "muscle")
     muscle_defaults = {name: v.start for name, v in muscle_probe.variables.items()}
@@ -710,7 +718,10 @@ def build(s: Scenario, base: Path | None = None) -> Built:
             raise ModelError(("outputs", i), f"'{ref}': component '{comp}' has no variable '{var}' "
                              f"(it has: {', '.join(known)})")
     defaults = {name: v.start for name, v in probe.variables.items()}
-    return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults))
+    first_command = [] if joint_probe else [
+        (leg.initial(f"{p}torque_error"), float(np.hypot.reduce([leg.initial(f"{p}tau_{j}") for j in JOINT_NAMES])),
+         max(leg.initial(f"{p}f_ref_{m}") for m in MUSCLES)) for p in map(partial(leg_prefix, s), range(s.legs))]
+    return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults, first_command))
 
 
 def default_outputs(s: Scenario) -> tuple[str, ...]:
