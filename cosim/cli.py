@@ -1,26 +1,103 @@
-"""The `cosim` command line: one sub-command per job, user mistakes reported in one line."""
+"""The `cosim` command line: one sub-command per job, user mistakes reported in one line.
+
+Exit codes: 0 ok; 1 the job ran but its outcome failed (compare out of band, a run ended
+early by a component failure, a sweep with failed runs); 2 a user mistake (scenario,
+file, argument); 3 a strict run-health check failed; 70 an internal error (a bug: please
+report it); 130 interrupted (Ctrl-C); 143 terminated (SIGTERM).
+"""
 
 from __future__ import annotations
 
 import argparse
+import logging
+import os
 import sys
+import traceback
 from pathlib import Path
 
 from cosim import __version__
 from cosim.errors import UserError
 
-DEFAULT_MODELICA = Path("modelica")
-DEFAULT_FMUS = Path("fmus")
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_STRICT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 70, 130, 143
+"""The documented exit codes (EXIT_INTERNAL is sysexits.h's EX_SOFTWARE)."""
+
+REPORT_BUG = "this is a bug in cosim: please report it with the command line and the output of --debug"
+
+
+# -- options every sub-command takes -----------------------------------------------------------
+
+
+def _global_options(parser: argparse.ArgumentParser, top: bool) -> None:
+    """--debug, -q, -v, --fmu-dir: on the top parser with their defaults, and on every
+    sub-command without defaults (argparse.SUPPRESS), so that they are accepted before or
+    after the sub-command and one given before is not reset after it."""
+    default = (lambda value: value) if top else (lambda value: argparse.SUPPRESS)
+    group = parser.add_argument_group("global options (before or after the sub-command)")
+    group.add_argument("--debug", action="store_true", default=default(False),
+                       help="show the Python traceback of an error")
+    group.add_argument("-q", "--quiet", action="store_true", default=default(False),
+                       help="no progress bars or progress messages (errors still go to stderr)")
+    group.add_argument("-v", "--verbose", action="count", default=default(0),
+                       help="more messages on stderr (debug logging)")
+    group.add_argument("--fmu-dir", type=Path, default=default(None), metavar="DIR",
+                       help="where FMUs are built on demand (default: $COSIM_FMU_DIR, else fmus/ of a source "
+                            "checkout, else ~/.cache/cosim/fmus/<version>)")
+
+
+class CommandParser(argparse.ArgumentParser):
+    """Parser of a sub-command: it takes the global options as well (any sub-command added
+    with ``commands.add_parser`` gets them), and keeps the line breaks of its epilog (examples)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        super().__init__(*args, **kwargs)
+        _global_options(self, top=False)
+
+
+def _examples(*lines: str) -> str:
+    return "examples:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def _scenario_overrides(parser: argparse.ArgumentParser) -> None:
+    """--set, --stop-time, --step, --outputs: changes of the scenario, validated like its YAML."""
+    group = parser.add_argument_group("scenario overrides (typed and validated like the YAML keys)")
+    group.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE", dest="overrides",
+                       help="set a scenario key, the value as YAML, e.g. --set muscle.K=3000 --set "
+                            "'external_forces.0.force=[50, 0]' (repeatable)")
+    group.add_argument("--stop-time", default=None, metavar="T", help="simulation.stop_time, s")
+    group.add_argument("--step", default=None, metavar="H", help="simulation.step, s")
+    group.add_argument("--outputs", default=None, metavar="A,B,...",
+                       help="recorded outputs, comma-separated component.variable names")
+
+
+def _overrides(args: argparse.Namespace) -> tuple:
+    """The scenario overrides of the command line, in the order they apply (--set last)."""
+    from cosim.scenario.loader import Override
+
+    overrides = []
+    if args.stop_time is not None:
+        overrides.append(Override.of("simulation.stop_time", args.stop_time, f"--stop-time {args.stop_time}"))
+    if args.step is not None:
+        overrides.append(Override.of("simulation.step", args.step, f"--step {args.step}"))
+    if args.outputs is not None:
+        names = [name.strip() for name in args.outputs.split(",") if name.strip()]
+        overrides.append(Override(("outputs",), names, f"--outputs {args.outputs}"))
+    overrides += [Override.parse(text) for text in args.overrides]
+    return tuple(overrides)
+
+
+# -- sub-commands ------------------------------------------------------------------------------
 
 
 def _build(args: argparse.Namespace) -> int:
-    from cosim.toolchain.builder import build_all
+    from cosim.toolchain.builder import build_all, fmu_dir, modelica_dir
 
-    results = build_all(args.modelica, args.out, fmi_version=args.fmi_version, force=args.force, only=args.models or None)
+    results = build_all(args.modelica or modelica_dir(), args.out or fmu_dir(), fmi_version=args.fmi_version,
+                        force=args.force, only=args.models or None)
     for result in results:
         state = "built" if result.rebuilt else "up to date"
         print(f"{result.fmu}  ({state}, FMI {args.fmi_version}.0 Co-Simulation)")
-    return 0
+    return EXIT_OK
 
 
 def _tolerances(items: list[str]) -> dict:
@@ -42,14 +119,14 @@ def _compare(args: argparse.Namespace) -> int:
     reports = compare(read_results(args.results), read_results(args.reference),
                       Tolerance(rtol=args.rtol, atol=args.atol), _tolerances(args.signal_rtol))
     print(format_report(reports))
-    return 0 if all(r.passed for r in reports) else 1
+    return EXIT_OK if all(r.passed for r in reports) else EXIT_FAILED
 
 
 def _info(args: argparse.Namespace) -> int:
     from cosim.engine import describe_fmu
 
     print(describe_fmu(args.fmu))
-    return 0
+    return EXIT_OK
 
 
 def _run_monolithic(args: argparse.Namespace) -> int:
@@ -57,14 +134,14 @@ def _run_monolithic(args: argparse.Namespace) -> int:
     from cosim.scenario.loader import load_built
     from cosim.scenario.run import default_output
 
-    scenario, _, _ = load_built(args.scenario)
+    scenario, _, _ = load_built(args.scenario, _overrides(args))
     output = args.output or default_output(scenario.name + "_monolithic")
     output.parent.mkdir(parents=True, exist_ok=True)
     times = monolithic.grid(scenario, scenario.simulation.step)
     table = monolithic.simulate(scenario, times)
     table.to_csv(output, index=False)
     print(f"{output}  (monolithic reference, scipy Radau, rtol {table.attrs['rtol']:g})")
-    return 0
+    return EXIT_OK
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -73,25 +150,26 @@ def _run(args: argparse.Namespace) -> int:
     if args.monolithic:
         return _run_monolithic(args)
     meta = run_file(args.scenario, args.output, progress=False if args.quiet else None,
-                    parallel=not args.one_thread)
+                    parallel=not args.one_thread, overrides=_overrides(args), results_format=args.format)
+    compiled = f"; first-run compiles {meta['compile_time_s']:.1f} s apart" if meta["compile_time_s"] else ""
     print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
-          f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
+          f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f}{compiled})")
     print(f"{sidecar_path(Path(meta['csv']))}")
-    return 0
+    return EXIT_OK
 
 
 def _convergence(args: argparse.Namespace) -> int:
     from cosim.scenario import convergence
     from cosim.scenario.loader import load_built
 
-    scenario, _, _ = load_built(args.scenario)
-    if args.stop_time is not None:
-        scenario = convergence.with_simulation(scenario, stop_time=args.stop_time)
+    scenario, _, _ = load_built(args.scenario, _overrides(args))
+    own = scenario.simulation.extrapolation
     try:
         steps = [float(s) for s in args.steps.split(",")]
-        runs = [(a.split(":")[0], int(a.split(":")[1]) if ":" in a else 0) for a in args.algorithms.split(",")]
+        runs = [(a.split(":")[0], int(a.split(":")[1]) if ":" in a else own) for a in args.algorithms.split(",")]
     except ValueError:
-        raise UserError(f"--steps takes numbers and --algorithms NAME[:ORDER] lists, got {args.steps!r}, {args.algorithms!r}") from None
+        raise UserError(f"--steps takes numbers and --algorithms NAME[:EXTRAPOLATION] lists, "
+                        f"got {args.steps!r}, {args.algorithms!r}") from None
     unknown = [name for name, _ in runs if name not in convergence.ALGORITHMS]
     if unknown:
         raise UserError(f"--algorithms: {', '.join(unknown)} is not one of {', '.join(convergence.ALGORITHMS)}")
@@ -106,17 +184,17 @@ def _convergence(args: argparse.Namespace) -> int:
     convergence.plot(table, args.output / "convergence.png")
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(args.output / "convergence.csv")
-    return 0
+    return EXIT_OK
 
 
 def _validate(args: argparse.Namespace) -> int:
     from cosim.scenario.loader import load_built
 
-    scenario, built, _ = load_built(args.scenario)
+    scenario, built, _ = load_built(args.scenario, _overrides(args))
     print(f"{args.scenario}: ok ({scenario.leg}, {len(built.system.components)} components, "
           f"{len(built.system.links)} connections, {len(built.events)} events, "
           f"{len(built.outputs)} outputs)")
-    return 0
+    return EXIT_OK
 
 
 def _plot(args: argparse.Namespace) -> int:
@@ -124,7 +202,7 @@ def _plot(args: argparse.Namespace) -> int:
 
     for path in plot_results(args.results, args.output):
         print(path)
-    return 0
+    return EXIT_OK
 
 
 def _references(args: argparse.Namespace) -> int:
@@ -132,69 +210,104 @@ def _references(args: argparse.Namespace) -> int:
 
     for csv in regenerate(args.scenarios, args.results):
         print(csv)
-    return 0
+    return EXIT_OK
 
 
 def _sweep(args: argparse.Namespace) -> int:
     from cosim.sweep import execute, format_table, load
 
-    plan = load(args.sweep, args.output)
+    plan = load(args.sweep, args.output, overrides=_overrides(args))
     result = execute(plan, scheduler=args.scheduler or plan.scheduler, progress=False if args.quiet else None)
     print(format_table(result.table))
     counts = ", ".join(f"{n} {status}" for status, n in result.counts.items())
     print(f"{len(result.table)} runs ({counts}; {result.ran} run now, {result.reused} reused)")
     print(result.summary_csv)
-    return 0 if result.ok else 1
+    return EXIT_OK if result.ok else EXIT_FAILED
+
+
+EXIT_CODES = f"""exit codes:
+  {EXIT_OK}    ok
+  {EXIT_FAILED}    the job ran, its outcome failed: compare out of band, a run ended early, a sweep run failed
+  {EXIT_USAGE}    a user mistake: scenario, file or argument (one line on stderr)
+  {EXIT_STRICT}    a strict run-health check failed
+  {EXIT_INTERNAL}   an internal error (a bug in cosim: please report it, with --debug's output)
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C); partial results are kept
+  {EXIT_TERMINATED}  terminated (SIGTERM); partial results are kept"""
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
+    parser = argparse.ArgumentParser(prog="cosim", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog=_examples("cosim run scenarios/stance_push.yaml --stop-time 0.5",
+                                                      "cosim plot out/stance_push.csv") + "\n\n" + EXIT_CODES)
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
-    parser.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
-    commands = parser.add_subparsers(dest="command", required=True)
+    _global_options(parser, top=True)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=CommandParser)
 
-    build = commands.add_parser("build", help="compile the Modelica models into FMI Co-Simulation FMUs")
+    build = commands.add_parser("build", help="compile the Modelica models into FMI Co-Simulation FMUs",
+                                epilog=_examples("cosim build                      # every model, FMI 2.0, only what changed",
+                                                 "cosim build Muscle --fmi-version 3 --out /tmp/fmus"))
     build.add_argument("models", nargs="*", help="model names to build (default: every model in --modelica)")
-    build.add_argument("--modelica", type=Path, default=DEFAULT_MODELICA, help="folder of .mo files (default: modelica)")
-    build.add_argument("--out", type=Path, default=DEFAULT_FMUS, help="folder for the .fmu files (default: fmus)")
+    build.add_argument("--modelica", type=Path, default=None,
+                       help="folder of .mo files (default: the project's models: modelica/ of a source checkout, "
+                            "else those installed with cosim)")
+    build.add_argument("--out", type=Path, default=None, help="folder for the .fmu files (default: --fmu-dir's)")
     build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default: 2)")
     build.add_argument("--force", action="store_true", help="rebuild even when nothing changed")
     build.set_defaults(handler=_build)
 
-    run = commands.add_parser("run", help="run a scenario: CSV of the outputs + <csv>.json sidecar")
+    run = commands.add_parser("run", help="run a scenario: CSV of the outputs + <csv>.json sidecar",
+                              epilog=_examples("cosim run scenarios/walking_push.yaml",
+                                               "cosim run scenarios/stance_push.yaml --set muscle.K=3000 --set motor.V_max=24 "
+                                               "-o out/paper.csv",
+                                               "cosim run scenarios/walking_push.yaml --format parquet   # out/walking_push.parquet",
+                                               "cosim run scenarios/stance.yaml --monolithic --stop-time 0.2"))
     run.add_argument("scenario", type=Path, help="scenario YAML file")
     run.add_argument("-o", "--output", type=Path, default=None,
-                     help="results CSV (default: out/<scenario name>.csv)")
-    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+                     help="results file, .csv or .parquet (default: out/<scenario name>.csv)")
+    run.add_argument("--format", choices=("csv", "parquet"), default=None,
+                     help="results format (default: from -o's suffix, else csv; parquet needs pyarrow)")
     run.add_argument("--monolithic", action="store_true",
                      help="integrate the whole coupled system as one stiff ODE instead (stance leg only)")
     run.add_argument("--one-thread", action="store_true",
                      help="step the FMUs on the calling thread only (no worker thread: for a machine whose "
                           "other cores are busy; the results are bit-identical)")
+    _scenario_overrides(run)
     run.set_defaults(handler=_run)
 
-    convergence = commands.add_parser("convergence", help="co-simulation error against the monolithic reference, per step and algorithm")
+    convergence = commands.add_parser(
+        "convergence", help="co-simulation error against the monolithic reference, per step and algorithm",
+        epilog=_examples("cosim convergence scenarios/stance_push.yaml --stop-time 0.5",
+                         "cosim convergence scenarios/stance.yaml --algorithms jacobi:0,jacobi:1 --tolerances 1e-3"))
     convergence.add_argument("scenario", type=Path, help="scenario YAML file (stance leg)")
     convergence.add_argument("--steps", default="0.004,0.002,0.001,0.0005", help="communication steps in s, comma-separated")
     convergence.add_argument("--algorithms", default="jacobi,gauss_seidel",
-                             help="comma-separated ALGORITHM[:EXTRAPOLATION], e.g. jacobi,jacobi:1,gauss_seidel")
+                             help="comma-separated ALGORITHM[:EXTRAPOLATION], e.g. jacobi:0,jacobi:2,gauss_seidel "
+                                  "(default extrapolation: the scenario's simulation.extrapolation)")
     convergence.add_argument("--tolerances", default="",
                              help="also run error-controlled variable steps at these relative tolerances, comma-separated")
-    convergence.add_argument("--stop-time", type=float, default=None, help="shorter horizon in s (default: the scenario's)")
     convergence.add_argument("-o", "--output", type=Path, default=Path("out/convergence"), help="folder for the table and plot")
+    _scenario_overrides(convergence)
     convergence.set_defaults(handler=_convergence)
 
-    validate = commands.add_parser("validate", help="check a scenario (and its FMU names) without running it")
+    validate = commands.add_parser("validate", help="check a scenario (and its FMU names) without running it",
+                                   epilog=_examples("cosim validate scenarios/stance_push.yaml",
+                                                    "cosim validate scenarios/stance.yaml --set simulation.algorithm=gauss_seidel"))
     validate.add_argument("scenario", type=Path, help="scenario YAML file")
+    _scenario_overrides(validate)
     validate.set_defaults(handler=_validate)
 
-    plot = commands.add_parser("plot", help="PNG figures (paper figs. 5-10, hip path, stick figure) of a results CSV")
+    plot = commands.add_parser("plot", help="PNG figures (paper figs. 5-10, hip path, stick figure) of a results CSV",
+                               epilog=_examples("cosim plot out/stance_push.csv   # into out/stance_push_plots/"))
     plot.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
     plot.add_argument("-o", "--output", type=Path, default=None,
                       help="folder for the PNGs (default: <results stem>_plots next to the CSV)")
     plot.set_defaults(handler=_plot)
 
-    comparison = commands.add_parser("compare", help="compare a result CSV with a reference CSV inside tolerance bands")
+    comparison = commands.add_parser("compare", help="compare a result CSV with a reference CSV inside tolerance bands",
+                                     epilog=_examples("cosim compare out/stance_push.csv results/stance_push.csv",
+                                                      "cosim compare out/x.csv results/x.csv --rtol 1e-3 "
+                                                      "--signal-rtol leg.hip_x=1e-5"))
     comparison.add_argument("results", type=Path)
     comparison.add_argument("reference", type=Path)
     comparison.add_argument("--rtol", type=float, default=1e-4, help="band relative to each reference signal's range (default 1e-4)")
@@ -203,38 +316,66 @@ def _parser() -> argparse.ArgumentParser:
                             help="relative band of one signal (repeatable)")
     comparison.set_defaults(handler=_compare)
 
-    references = commands.add_parser("references", help="regenerate the reference results of the shipped scenarios")
+    references = commands.add_parser("references", help="regenerate the reference results of the shipped scenarios",
+                                     epilog=_examples("cosim references   # scenarios/*.yaml -> results/"))
     references.add_argument("--scenarios", type=Path, default=Path("scenarios"), help="folder of scenarios (default: scenarios)")
     references.add_argument("--results", type=Path, default=Path("results"), help="folder for the references (default: results)")
     references.set_defaults(handler=_references)
 
-    info = commands.add_parser("info", help="describe an FMU: variables, causality, units, start values")
+    info = commands.add_parser("info", help="describe an FMU: variables, causality, units, start values",
+                               epilog=_examples("cosim info fmus/MotorDrive.fmu"))
     info.add_argument("fmu", type=Path)
     info.set_defaults(handler=_info)
 
-    sweep = commands.add_parser("sweep", help="run a parameter sweep of a scenario on Dask: runs/<id>.csv + summary.csv")
+    sweep = commands.add_parser("sweep", help="run a parameter sweep of a scenario on Dask: runs/<id>.csv + summary.csv",
+                                epilog=_examples("cosim sweep sweeps/push.yaml -o out/push",
+                                                 "cosim sweep sweeps/push.yaml --stop-time 0.5   # overrides apply to the base scenario"))
     sweep.add_argument("sweep", type=Path, help="sweep YAML file")
     sweep.add_argument("-o", "--output", type=Path, default=None,
                        help="output folder (default: the file's output:, else out/sweeps/<name>)")
     sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="Dask scheduler, e.g. tcp://host:8786 (default: scheduler: key, else a local 2-worker cluster)")
-    sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _scenario_overrides(sweep)
     sweep.set_defaults(handler=_sweep)
     return parser
+
+
+def _configure(args: argparse.Namespace) -> None:
+    """Messages (logging of the cosim package) and progress bars as -q / -v ask; --fmu-dir."""
+    from cosim import progress
+
+    progress.set_quiet(args.quiet)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"cosim {args.command}: %(message)s"))
+    log = logging.getLogger("cosim")
+    log.handlers[:] = [handler]
+    log.propagate = False
+    log.setLevel(logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO)
+    if args.fmu_dir is not None:
+        from cosim.toolchain.builder import FMU_DIR_VARIABLE
+
+        os.environ[FMU_DIR_VARIABLE] = str(args.fmu_dir.resolve())  # also seen by sweep workers
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    _configure(args)
     try:
         return args.handler(args)
     except UserError as error:
         if args.debug:
-            raise
+            traceback.print_exc()
         print(f"cosim {args.command}: error: {error}", file=sys.stderr)
         return error.exit_code
     except KeyboardInterrupt:
         if args.debug:
-            raise
+            traceback.print_exc()
         print(f"cosim {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as error:  # noqa: BLE001 - anything else is a bug: one line, the traceback with --debug
+        if args.debug:
+            traceback.print_exc()
+        message = " ".join(f"{type(error).__name__}: {error}".split())
+        print(f"cosim {args.command}: internal error: {message} ({REPORT_BUG})", file=sys.stderr)
+        return EXIT_INTERNAL

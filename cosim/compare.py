@@ -20,7 +20,8 @@ from cosim.errors import UserError
 
 
 class CompareError(UserError):
-    """A CSV that cannot be compared (missing file, no time column, disjoint time ranges)."""
+    """A CSV that cannot be compared (missing or unreadable file, no time column, disjoint time
+    ranges): exit code 2, apart from a comparison out of band (1)."""
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,10 @@ def read_results(path: Path) -> pd.DataFrame:
     path = Path(path)
     if not path.exists():
         raise CompareError(f"{path}: no such file")
-    frame = pd.read_csv(path, comment="#")
+    try:
+        frame = pd.read_csv(path, comment="#")
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
+        raise CompareError(f"{path}: cannot read it as a results CSV: {' '.join(str(error).split())}") from None
     if "time" not in frame.columns:
         raise CompareError(f"{path}: no 'time' column (columns: {', '.join(frame.columns[:5])}...)")
     return frame

@@ -1,7 +1,9 @@
-"""The one base class of the mistakes a user can make or meet: the CLI prints them in one line."""
+"""The one base class of the mistakes a user can make or meet: the CLI prints them in one line
+and exits with ``exit_code`` (the codes are listed in `cosim.cli`)."""
 
 
 class UserError(Exception):
-    """An error caused by the user's input or environment, not by a bug in cosim."""
+    """An error caused by the user's input or environment, not by a bug in cosim: exit code 2,
+    unless a subclass says the job ran and its outcome failed (1)."""
 
-    exit_code = 1
+    exit_code = 2

@@ -23,7 +23,7 @@ Concepts, one module each, after libcosim:
   observers after it. Steps are one tick (fixed), a given ``step_sequence`` of ticks, or
   chosen by ``Adaptive`` (power-of-two ticks, landing on event times and the stop time);
   ``RunSummary`` reports accepted/rejected steps and the smallest/largest step.
-- **observers** (``observers``): ``Recorder`` feeding ``CsvWriter`` / ``Table`` sinks, and
+- **observers** (``observers``): ``Recorder`` feeding ``CsvWriter`` / ``ParquetWriter`` / ``Table`` sinks, and
   ``ProgressBar``.
 - **errors** (``errors``): ``CosimError`` and its subclasses.
 
@@ -50,7 +50,7 @@ from .errors import (
 from .events import Event, Ramp, SetValue
 from .execution import Execution, RunSummary
 from .fmu import FmuComponent, describe_fmu
-from .observers import CsvWriter, Observer, ProgressBar, Recorder, RunInfo, Sink, Table
+from .observers import CsvWriter, Observer, ParquetWriter, ProgressBar, Recorder, RunInfo, Sink, Table
 from .system import Connection, System
 from .variables import Causality, Variable, VariableType
 
@@ -75,6 +75,7 @@ __all__ = [
     "Iteration",
     "Jacobi",
     "Observer",
+    "ParquetWriter",
     "ProgressBar",
     "PythonComponent",
     "Ramp",

@@ -23,8 +23,10 @@ class ComponentError(CosimError):
 
     Carries the component name, the simulation time in s (None before the first step),
     the failing function (an FMI function name such as ``fmi2DoStep``, or a Python method)
-    and the log messages the component emitted shortly before.
+    and the log messages the component emitted shortly before. Exit code 1: the run failed.
     """
+
+    exit_code = 1
 
     def __init__(
         self,
@@ -59,4 +61,6 @@ class ComponentError(CosimError):
 
 
 class ConvergenceError(CosimError):
-    """Iterative coupling did not converge within its iteration limit."""
+    """Iterative coupling did not converge within its iteration limit (exit code 1: the run failed)."""
+
+    exit_code = 1

@@ -27,9 +27,12 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 import weakref
 from ctypes import CDLL, POINTER, Structure, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
+
+from cosim.cache import cache_dir
 
 from .errors import CosimError
 
@@ -71,10 +74,6 @@ class Member(Structure):
     ]
 
 
-def cache_dir() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
-
-
 def build(compiler: str, directory: Path) -> Path:
     """The compiled library in ``directory``, compiled with ``compiler`` if not there yet."""
     digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()).hexdigest()[:16]
@@ -84,6 +83,8 @@ def build(compiler: str, directory: Path) -> Path:
     if not shutil.which(compiler):
         raise CosimError(f"no C compiler '{compiler}' (set CC)")
     directory.mkdir(parents=True, exist_ok=True)
+    _log.info("compiling the native stepper (first run only) into %s", directory)
+    started = time.perf_counter()
     descriptor, scratch = tempfile.mkstemp(prefix=library.stem, suffix=".tmp", dir=directory)
     os.close(descriptor)
     try:
@@ -95,6 +96,7 @@ def build(compiler: str, directory: Path) -> Path:
     finally:
         if os.path.exists(scratch):
             os.remove(scratch)
+    _log.info("compiled the native stepper in %.1f s", time.perf_counter() - started)
     return library
 
 
@@ -113,6 +115,8 @@ def _load(compiler: str, directory: Path) -> CDLL | None:
     library.group_finish.restype = c_int
     library.group_free.argtypes = [c_void_p]
     library.group_free.restype = None
+    library.members_get.argtypes = [POINTER(Member), c_int]
+    library.members_get.restype = c_int
     return library
 
 
@@ -150,3 +154,22 @@ class Group:
     def close(self) -> None:
         """Stop the worker thread and free the group (idempotent)."""
         self._close()
+
+
+class Reader:
+    """Gets the outputs of many FMU instances (``members``, from ``group_member(None, handle)``)
+    in one native call; the recorder's read of every FMU per step."""
+
+    def __init__(self, library: CDLL, components: list, members: list[Member]) -> None:
+        self._components = components
+        self._members = (Member * len(members))(*members)
+        self._count = len(members)
+        self._get = library.members_get
+
+    def read(self):
+        """Fill every member's output buffer; the ComponentError of the first failure, or None."""
+        failed = self._get(self._members, self._count)
+        if failed < 0:
+            return None
+        member = self._members[failed]
+        return self._components[failed].group_failure(member.call, member.status)

@@ -1,20 +1,22 @@
 """Observers: notified by the execution after each step; they never sit in stepping code.
 
-``Recorder`` samples chosen variables every n completed steps and hands rows to sinks (``CsvWriter``,
-``Table``); ``ProgressBar`` shows progress with tqdm.
+``Recorder`` samples chosen variables every n completed steps and hands rows in blocks to sinks
+(``CsvWriter``, ``ParquetWriter``, ``Table``); ``ProgressBar`` shows progress.
 """
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, TextIO
+from typing import BinaryIO, Protocol
 
 import numpy as np
-from tqdm import tqdm
+import orjson
 
+from cosim import progress
+
+from . import group
 from .errors import ConfigurationError
 from .system import System, VariableRef
 
@@ -51,11 +53,12 @@ class Observer(Protocol):
 
 
 class Sink(Protocol):
-    """Destination of recorded rows ``[time, value, ...]``."""
+    """Destination of recorded rows ``[time, value, ...]``, handed over in blocks (2-D arrays,
+    one row per recorded step; the array is reused after ``write`` returns)."""
 
     def begin(self, columns: tuple[str, ...]) -> None: ...
 
-    def write(self, row: np.ndarray) -> None: ...
+    def write(self, rows: np.ndarray) -> None: ...
 
     def finish(self) -> None: ...
 
@@ -64,12 +67,11 @@ class Sink(Protocol):
 
 @dataclass(eq=False)
 class _Probe:
-    """The recorded variables of one component and where they go in the row."""
+    """Recorded variables of one component read through its own ``get`` into ``values``."""
 
     component: object
     handle: object
     values: np.ndarray
-    columns: np.ndarray
 
 
 class Recorder:
@@ -77,9 +79,15 @@ class Recorder:
 
     Steps are counted as they are notified, so a variable-step run records every
     ``every``-th accepted step. The initial values and the final step are always recorded.
+    Rows are buffered and handed to the sinks ``block_rows`` at a time (and whatever is
+    buffered when the run finishes or ends early). Each step reads every FMU's recorded
+    variables into one array in a single native call (`group.Reader`; per component through
+    Python without a C compiler), the Python components' through their ``get``, and fills the
+    row with one ``take`` from that array.
     """
 
-    def __init__(self, variables: Sequence[str], sinks: Sequence[Sink], every: int = 1) -> None:
+    def __init__(self, variables: Sequence[str], sinks: Sequence[Sink], every: int = 1,
+                 block_rows: int = 100) -> None:
         if every < 1:
             raise ConfigurationError(f"recording interval must be at least 1 step, not {every}")
         self.variables = tuple(variables)
@@ -87,31 +95,44 @@ class Recorder:
         self.units: dict[str, str] = {}
         self._sinks = tuple(sinks)
         self._every = every
+        self._block = np.zeros((max(1, block_rows), len(self.columns)))
+        self._filled = 0
+        self._gathered = np.zeros(len(self.variables))
+        self._order = np.zeros(len(self.variables), dtype=np.intp)
         self._probes: list[_Probe] = []
-        self._row = np.zeros(len(self.columns))
+        self._reader: group.Reader | None = None
+        self._handles: list = []
         self._last_step = 0
         self._count = 0
 
     def simulation_started(self, run: RunInfo) -> None:
         self.units = {"time": "s"}
         grouped: dict[str, list[tuple[int, str]]] = {}
-        for column, reference in enumerate(self.variables, start=1):
+        for column, reference in enumerate(self.variables):
             _, variable = run.system.variable(reference)
             self.units[reference] = variable.unit
-            component = VariableRef.parse(reference).component
-            grouped.setdefault(component, []).append((column, variable.name))
-        self._probes = []
+            grouped.setdefault(VariableRef.parse(reference).component, []).append((column, variable.name))
+        library = group.library() if any(
+            hasattr(run.system.components[run.system.position(name)], "group_member") for name in grouped) else None
+        self._probes, readers, members, self._handles = [], [], [], []
+        offset = 0
         for name, entries in grouped.items():
             component = run.system.components[run.system.position(name)]
-            values = np.zeros(len(entries))
-            self._probes.append(_Probe(
-                component=component,
-                handle=component.resolve([variable for _, variable in entries], values),
-                values=values,
-                columns=np.array([column for column, _ in entries], dtype=np.intp),
-            ))
+            values = self._gathered[offset:offset + len(entries)]
+            for position, (column, _) in enumerate(entries):
+                self._order[column] = offset + position
+            offset += len(entries)
+            handle = component.resolve([variable for _, variable in entries], values)
+            if library is not None and hasattr(component, "group_member"):
+                readers.append(component)
+                members.append(component.group_member(None, handle))
+                self._handles.append(handle)  # the members point into it
+            else:
+                self._probes.append(_Probe(component, handle, values))
+        self._reader = group.Reader(library, readers, members) if members else None
         self._last_step = run.step_count
         self._count = 0
+        self._filled = 0
         for sink in self._sinks:
             sink.begin(self.columns)
 
@@ -120,57 +141,141 @@ class Recorder:
         self._count = count + 1
         if count % self._every and step != self._last_step:
             return
-        row = self._row
-        row[0] = time
         for probe in self._probes:
             probe.component.get(probe.handle, probe.values)
-            row[probe.columns] = probe.values
-        for sink in self._sinks:
-            sink.write(row)
+        if self._reader is not None:
+            failure = self._reader.read()
+            if failure is not None:
+                raise failure
+        row = self._block[self._filled]
+        row[0] = time
+        self._gathered.take(self._order, out=row[1:])
+        self._filled += 1
+        if self._filled == len(self._block):
+            self._hand_over()
+
+    def _hand_over(self) -> None:
+        if self._filled:
+            for sink in self._sinks:
+                sink.write(self._block[:self._filled])
+            self._filled = 0
 
     def simulation_finished(self, time: float) -> None:
+        self._hand_over()
         for sink in self._sinks:
             sink.finish()
 
     def simulation_aborted(self, time: float, reason: str) -> None:
+        self._hand_over()
         for sink in self._sinks:
             sink.abort(time, reason)
 
 
-class CsvWriter:
-    """Writes rows to a CSV file as they come (header ``time,component.variable,...``).
+def csv_rows(rows: np.ndarray) -> bytes:
+    """CSV lines of float64 ``rows``, every value as Python's ``repr`` writes it (the shortest
+    string that reads back to the same double): exact, and byte-identical to a
+    ``",".join(map(repr, row))`` writer.
 
-    Values are written with ``repr`` (shortest exact round trip), so equal runs give
-    byte-identical files. The file is flushed every ``flush_every`` rows; a run that ends
-    early appends ``# run ended early at t=... s: <reason>``, which
-    ``pandas.read_csv(path, comment="#")`` skips.
+    orjson (Rust, ~15x faster than ``repr``) prints the same shortest digits in the same layout
+    for every finite value except 1e-9 <= |x| < 1e-4 (``0.00001`` for 1e-05, ``1e-7`` for
+    1e-07) and writes inf/nan as ``null``: those values go through orjson as NaN and their
+    ``repr`` replaces the ``null`` (tests/engine/test_observers.py checks the whole range
+    against ``repr``). pyarrow's CSV writer prints shortest doubles too, but in another layout
+    (``1`` for 1.0) and 5x slower than orjson."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    magnitude = np.abs(rows)
+    other = (magnitude < 1e-4) & (magnitude >= 1e-9) | ~np.isfinite(rows)
+    text = orjson.dumps(np.where(other, np.nan, rows), option=orjson.OPT_SERIALIZE_NUMPY)[2:-2]
+    text = text.replace(b"],[", b"\n")
+    if other.any():
+        pieces = text.split(b"null")
+        merged = [b""] * (2 * len(pieces) - 1)
+        merged[0::2] = pieces
+        merged[1::2] = "\0".join(map(repr, rows[other].tolist())).encode().split(b"\0")
+        text = b"".join(merged)
+    return text + b"\n"
+
+
+class CsvWriter:
+    """Writes rows to a CSV file block by block (header ``time,component.variable,...``),
+    flushed after every block.
+
+    Values are written as ``repr`` writes them (`csv_rows`: shortest exact round trip), so
+    equal runs give byte-identical files. A run that ends early appends
+    ``# run ended early at t=... s: <reason>``, which ``pandas.read_csv(path, comment="#")`` skips.
     """
 
-    def __init__(self, path: str | Path, flush_every: int = 1) -> None:
+    def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._flush_every = flush_every
-        self._file: TextIO | None = None
-        self._unflushed = 0
+        self._file: BinaryIO | None = None
 
     def begin(self, columns: tuple[str, ...]) -> None:
-        self._file = self.path.open("w", encoding="utf-8", newline="\n")
-        self._file.write(",".join(columns) + "\n")
+        self._file = self.path.open("wb")
+        self._file.write((",".join(columns) + "\n").encode("utf-8"))
         self._file.flush()
 
-    def write(self, row: np.ndarray) -> None:
-        self._file.write(",".join(map(repr, row.tolist())) + "\n")
-        self._unflushed += 1
-        if self._unflushed >= self._flush_every:
-            self._file.flush()
-            self._unflushed = 0
+    def write(self, rows: np.ndarray) -> None:
+        self._file.write(csv_rows(rows))
+        self._file.flush()
 
     def finish(self) -> None:
         self._file.close()
 
     def abort(self, time: float, reason: str) -> None:
         one_line = " ".join(reason.split())
-        self._file.write(f"# run ended early at t={time!r} s: {one_line}\n")
+        self._file.write(f"# run ended early at t={time!r} s: {one_line}\n".encode("utf-8"))
         self._file.close()
+
+
+ENDED_EARLY_KEY = b"cosim.ended_early"
+"""Parquet key-value metadata of a run that ended early: ``t=... s: <reason>``."""
+
+
+class ParquetWriter:
+    """Writes rows to a Parquet file (float64 columns ``time``, ``component.variable``, ...),
+    one row group per ``group_rows`` rows: compact and fast to read for large runs. A run that
+    ends early keeps its rows and records ``t=... s: <reason>`` under the file's key-value
+    metadata ``cosim.ended_early``. Needs pyarrow (``pip install cosim[parquet]``)."""
+
+    def __init__(self, path: str | Path, group_rows: int = 10000) -> None:
+        try:
+            import pyarrow
+            import pyarrow.parquet
+        except ImportError:
+            raise ConfigurationError("Parquet output needs pyarrow: pip install 'cosim[parquet]'") from None
+        self._pa, self._pq = pyarrow, pyarrow.parquet
+        self.path = Path(path)
+        self._group_rows = group_rows
+        self._pending: list[np.ndarray] = []
+        self._rows = 0
+        self._writer = None
+        self._schema = None
+
+    def begin(self, columns: tuple[str, ...]) -> None:
+        self._schema = self._pa.schema([(name, self._pa.float64()) for name in columns])
+        self._writer = self._pq.ParquetWriter(self.path, self._schema)
+        self._pending, self._rows = [], 0
+
+    def write(self, rows: np.ndarray) -> None:
+        self._pending.append(rows.copy())
+        self._rows += len(rows)
+        if self._rows >= self._group_rows:
+            self._write_group()
+
+    def _write_group(self) -> None:
+        if self._pending:
+            block = np.concatenate(self._pending)
+            self._writer.write_table(self._pa.Table.from_arrays(list(block.T), schema=self._schema))
+            self._pending, self._rows = [], 0
+
+    def finish(self) -> None:
+        self._write_group()
+        self._writer.close()
+
+    def abort(self, time: float, reason: str) -> None:
+        self._write_group()
+        self._writer.add_key_value_metadata({ENDED_EARLY_KEY: f"t={time!r} s: {' '.join(reason.split())}"})
+        self._writer.close()
 
 
 class Table:
@@ -178,15 +283,15 @@ class Table:
 
     def __init__(self) -> None:
         self.columns: tuple[str, ...] = ()
-        self._rows: list[np.ndarray] = []
+        self._blocks: list[np.ndarray] = []
         self.ended_early: str | None = None
 
     def begin(self, columns: tuple[str, ...]) -> None:
         self.columns = columns
-        self._rows = []
+        self._blocks = []
 
-    def write(self, row: np.ndarray) -> None:
-        self._rows.append(row.copy())
+    def write(self, rows: np.ndarray) -> None:
+        self._blocks.append(rows.copy())
 
     def finish(self) -> None:
         pass
@@ -195,30 +300,35 @@ class Table:
         self.ended_early = reason
 
     @property
+    def rows(self) -> np.ndarray:
+        """Every recorded row ``[time, value, ...]`` (rows x columns)."""
+        return np.concatenate(self._blocks) if self._blocks else np.zeros((0, len(self.columns)))
+
+    @property
     def times(self) -> np.ndarray:
-        return np.array([row[0] for row in self._rows])
+        return self.rows[:, 0]
 
     @property
     def values(self) -> np.ndarray:
-        return np.array([row[1:] for row in self._rows]).reshape(len(self._rows), -1)
+        return self.rows[:, 1:]
 
     def column(self, variable: str) -> np.ndarray:
         """Recorded values of ``variable`` ("component.variable")."""
-        return np.array([row[self.columns.index(variable)] for row in self._rows])
+        return self.rows[:, self.columns.index(variable)]
 
 
 class ProgressBar:
-    """A tqdm bar over the run (in ticks of the time base); hidden when stderr is not a terminal or ``disable``."""
+    """Progress over the run (in ticks of the time base): `cosim.progress.bar`, a tqdm bar in a
+    terminal, a line every few seconds otherwise; ``disable``: True off, False on, None unless quiet."""
 
     def __init__(self, disable: bool | None = None, updates: int = 200) -> None:
-        self._disable = disable
+        self._enabled = None if disable is None else not disable
         self._updates = updates
-        self._bar: tqdm | None = None
+        self._bar = None
         self._stride = 1
 
     def simulation_started(self, run: RunInfo) -> None:
-        disable = not sys.stderr.isatty() if self._disable is None else self._disable
-        self._bar = tqdm(total=run.step_count, unit="step", disable=disable, file=sys.stderr)
+        self._bar = progress.bar(run.step_count, "run", "step", self._enabled)
         self._stride = max(1, run.step_count // self._updates)
 
     def step_completed(self, step: int, time: float) -> None:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cosim import progress
 from cosim.engine import Execution, Recorder, Table
 
 from . import monolithic
@@ -89,6 +90,7 @@ def study(scenario: Scenario, steps: list[float], runs: list[tuple[str, int]], t
     reference = monolithic.simulate(scenario, monolithic.grid(scenario, coarse), rtol=rtol, atol=rtol * 1e-2)
     signals = [c for c in reference.columns if c != "time"]
     rows = []
+    done = progress.bar(len(runs) * (len(steps) + len(tolerances)), "convergence", "run")
     for name, extrapolation in runs:
         previous = None
         for h in sorted(steps, reverse=True):
@@ -100,6 +102,7 @@ def study(scenario: Scenario, steps: list[float], runs: list[tuple[str, int]], t
                 row["observed_order"] = math.log(previous["hip_error_m"] / row["hip_error_m"]) / math.log(previous["step_s"] / h)
             rows.append(row)
             previous = row
+            done.update()
         fixed = pd.DataFrame(rows[-len(steps):])
         for tolerance in tolerances:
             settings = AdaptiveSettings(tolerance=tolerance, max_step=coarse)
@@ -111,6 +114,8 @@ def study(scenario: Scenario, steps: list[float], runs: list[tuple[str, int]], t
                    "step_s": math.nan, "steps": n_steps, **errors(result, own), "wall_s": wall}
             row["fixed_steps_same_error"] = _fixed_steps_for(row["hip_error_m"], fixed)
             rows.append(row)
+            done.update()
+    done.close()
     return pd.DataFrame(rows), reference
 
 

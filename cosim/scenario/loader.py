@@ -3,14 +3,21 @@
     scenarios/x.yaml:7: simulation.algorithm: 'jakobi' is not one of jacobi, gauss_seidel
 
 The YAML is composed into nodes first so that each key path keeps its line number.
+Command-line overrides (`Override`, ``--set simulation.step=0.002``) are set into the file's
+data before it is validated, so they are typed and checked exactly like the file's keys; a
+mistake in one names the option instead of a line:
+
+    --set simulation.step=abc: simulation.step: 'abc': input should be a valid number
 """
 
 from __future__ import annotations
 
+import copy
 import re
 import types
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union, get_args, get_origin
+from typing import Any, Literal, Union, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ValidationError
@@ -36,11 +43,42 @@ def format_path(path: Path_) -> str:
     return text or "(top level)"
 
 
+@dataclass(frozen=True)
+class Override:
+    """A scenario key set from the command line: ``value`` (as YAML gives it) at key ``path``;
+    ``option`` is how the user wrote it (``--set simulation.step=0.002``), named in errors."""
+
+    path: Path_
+    value: Any
+    option: str
+
+    @classmethod
+    def parse(cls, text: str, option: str = "--set") -> "Override":
+        """``KEY.PATH=VALUE``; the value is read as a YAML scalar or flow collection
+        (``0.5``, ``jacobi``, ``[100, 0]``, ``{Kp: 40, Kd: 1}``, ``null``)."""
+        key, equals, raw = text.partition("=")
+        if not equals or not key.strip():
+            raise ScenarioError(f"{option} {text}: expected KEY.PATH=VALUE, e.g. {option} simulation.stop_time=0.5")
+        return cls.of(key.strip(), raw, f"{option} {text}")
+
+    @classmethod
+    def of(cls, key: str, raw: str, option: str) -> "Override":
+        """The override of ``key`` (a key path) by the YAML text ``raw``."""
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as error:
+            problem = " ".join(str(getattr(error, "problem", None) or error).split())
+            raise ScenarioError(f"{option}: not a YAML value: {problem}") from None
+        return cls(parse_key(key), value, option)
+
+
 class Document:
-    """Data of a YAML file plus the line of every key path (value line and key line)."""
+    """Data of a YAML file plus the line of every key path (value line and key line), and
+    the command-line option behind every overridden key path."""
 
     def __init__(self, file: Path, text: str) -> None:
         self.file = file
+        self.overridden: dict[Path_, str] = {}
         self.value_lines: dict[Path_, int] = {}
         self.key_lines: dict[Path_, int] = {}
         loader = yaml.SafeLoader(text)
@@ -84,7 +122,20 @@ class Document:
                 return 1
             path = path[:-1]
 
+    def override(self, overrides: tuple[Override, ...]) -> None:
+        """Set every override into the data (its key path checked against the schema)."""
+        for override in overrides:
+            problem = check_key(override.path, self.data)
+            if problem:
+                raise ScenarioError(f"{override.option}: {problem}")
+            set_key(self.data, override.path, override.value)
+            self.overridden[override.path] = override.option
+
     def error(self, path: Path_, message: str, key: bool = False) -> ScenarioError:
+        path = tuple(path)
+        owners = [p for p in self.overridden if path[:len(p)] == p or p[:len(path)] == path]
+        if owners:
+            return ScenarioError(f"{self.overridden[max(owners, key=len)]}: {format_path(path)}: {message}")
         return ScenarioError(f"{self.file}:{self.line(path, key)}: {format_path(path)}: {message}")
 
 
@@ -147,11 +198,12 @@ def error_message(error: dict) -> tuple[Path_, str, bool]:
     return loc, text, False
 
 
-def parse(text: str, file: Path | str = "<scenario>") -> tuple[Scenario, Document]:
-    """Validate YAML text; raise ScenarioError (one line) on the first mistake."""
+def parse(text: str, file: Path | str = "<scenario>", overrides: tuple[Override, ...] = ()) -> tuple[Scenario, Document]:
+    """Validate YAML text under ``overrides``; raise ScenarioError (one line) on the first mistake."""
     doc = Document(Path(file), text)
     if not isinstance(doc.data, dict):
         raise doc.error((), f"expected a mapping of keys, got {type(doc.data).__name__}")
+    doc.override(overrides)
     scenario, path, message, key = validate(doc.data, doc.line)
     if scenario is None:
         raise doc.error(path, message, key)
@@ -193,8 +245,76 @@ def check(scenario: Scenario, doc: Document):
         raise doc.error(error.path, error.message) from None
 
 
-def load_built(file: str | Path):
-    """(Scenario, Built system, file text) of a scenario file, every mistake as ScenarioError."""
+def load(file: str | Path, overrides: tuple[Override, ...] = ()) -> tuple[Scenario, Document]:
+    """(Scenario, Document) of a scenario file under ``overrides``, every mistake as ScenarioError."""
+    return parse(read(file), file, overrides)
+
+
+def load_built(file: str | Path, overrides: tuple[Override, ...] = ()):
+    """(Scenario, Built system, file text) of a scenario file under ``overrides``, every
+    mistake as ScenarioError."""
     text = read(file)
-    scenario, doc = parse(text, file)
+    scenario, doc = parse(text, file, overrides)
     return scenario, check(scenario, doc), text
+
+
+# -- key paths (overrides, sweep axes) ------------------------------------------------------
+
+
+def parse_key(key: str) -> tuple:
+    """'external_forces.0.force' or 'external_forces[0].force' -> ('external_forces', 0, 'force')."""
+    parts = re.findall(r"[^.\[\]]+", key)
+    return tuple(int(p) if p.isdigit() else p for p in parts)
+
+
+def check_key(path: tuple, data: Any) -> str | None:
+    """Why `path` is not a key of the Scenario schema (given the base's `data`), or None."""
+    annotation: Any = Scenario
+    if not path:
+        return "is empty (expected a key path such as muscle.K)"
+    for depth, part in enumerate(path):
+        where = format_path(path[:depth])
+        annotation = strip_optional(annotation)
+        origin = get_origin(annotation)
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            if part not in annotation.model_fields:
+                owner = f"'{where}'" if depth else "a scenario"
+                return f"'{part}' is not a key of {owner} (allowed: {', '.join(annotation.model_fields)})"
+            annotation = annotation.model_fields[part].annotation
+        elif origin is dict:
+            key_type, annotation = get_args(annotation)
+            names = get_args(key_type) if get_origin(key_type) is Literal else ()
+            if names and part not in names:
+                return f"'{part}' is not a key of '{where}' (allowed: {', '.join(map(str, names))})"
+        elif origin in (tuple, list):
+            args = get_args(annotation)
+            length = len(data) if isinstance(data, (list, tuple)) else 0
+            if args and args[-1] is not Ellipsis and origin is tuple:
+                length = len(args)
+            if not isinstance(part, int):
+                return f"'{where}' is a list: expected an index, got '{part}'"
+            if part >= length:
+                return f"index {part} is out of range: '{where}' has {length} item(s) in the base scenario"
+            annotation = args[0] if (origin is list or args[-1] is Ellipsis) else args[part]
+        else:
+            name = getattr(annotation, "__name__", str(annotation))
+            return f"'{where}' is a {name} value: it has no key '{part}'"
+        data = data.get(part) if isinstance(data, dict) else (
+            data[part] if isinstance(data, (list, tuple)) and isinstance(part, int) and part < len(data) else None)
+    return None
+
+
+def set_key(data: dict, path: tuple, value: Any) -> None:
+    """Set `value` at `path` in the scenario data (a checked path), creating absent mappings."""
+    node = data
+    for i, part in enumerate(path[:-1]):
+        nxt = node[part] if isinstance(part, int) else node.get(part)
+        if nxt is None:
+            nxt = {}
+            node[part] = nxt
+        elif isinstance(nxt, tuple):
+            nxt = list(nxt)
+            node[part] = nxt
+        node = nxt
+    node[path[-1]] = copy.deepcopy(value)
+

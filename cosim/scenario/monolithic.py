@@ -20,12 +20,14 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
+from cosim import progress
 from cosim.errors import UserError
 from cosim.leg import MUSCLES
 from cosim.toolchain import frontend, symbolic
+from cosim.toolchain.builder import modelica_dir
 
 from .schema import Scenario
-from .system import REPO, LegComponent, drive_start_values, muscle_tag, push_breakpoints, push_force
+from .system import LegComponent, drive_start_values, muscle_tag, push_breakpoints, push_force
 
 # A piece whose solve stalls is retried with the tolerances loosened by these factors.
 RELAXATIONS = (1.0, 10.0, 100.0)
@@ -35,7 +37,9 @@ LEG_SIGNALS = ("hip_x", "hip_z", "q_hip", "q_knee", "q_ankle")
 
 
 class MonolithicError(UserError):
-    """A scenario the monolithic reference cannot integrate."""
+    """A scenario the monolithic reference cannot integrate (exit code 1: the integration failed)."""
+
+    exit_code = 1
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ class _Model:
 
     @classmethod
     def load(cls, name: str) -> "_Model":
-        numerics = symbolic.discretize(frontend.load(REPO / "modelica" / f"{name}.mo"))
+        numerics = symbolic.discretize(frontend.load(modelica_dir() / f"{name}.mo"))
         if numerics.derivatives is None:
             raise MonolithicError(f"{name}: its equations are not affine in the derivatives")
         variables = numerics.model.variables
@@ -176,7 +180,8 @@ def grid(scenario: Scenario, step: float) -> np.ndarray:
 
 
 def simulate(scenario: Scenario, times: np.ndarray, rtol: float = 1e-10, atol: float = 1e-12) -> pd.DataFrame:
-    """The monolithic solution at ``times`` (s, increasing, within the run), as a results table."""
+    """The monolithic solution at ``times`` (s, increasing, within the run), as a results
+    table; its progress (`cosim.progress.bar`) follows the integrator's time."""
     system = MonolithicSystem(scenario)
     sim = scenario.simulation
     times = np.asarray(times, dtype=float)
@@ -186,20 +191,28 @@ def simulate(scenario: Scenario, times: np.ndarray, rtol: float = 1e-10, atol: f
     jumps = {t + d for t in push_breakpoints(scenario) for d in (-rate, 0.0, rate)}
     pieces = [sim.start_time] + sorted(t for t in jumps if sim.start_time < t < sim.stop_time) + [sim.stop_time]
     y, rows, loosest = system.y0, [], rtol
-    for a, b in zip(pieces[:-1], pieces[1:]):
-        inside = times[(times >= a) & (times < b)]
-        t_eval = np.append(inside, b)
-        for relax in RELAXATIONS:  # the distribution's active-set switches can stall a tight solve
-            solution = solve_ivp(lambda t, yy: system.evaluate(t, yy)[0], (a, b), y, method="Radau",
-                                 t_eval=t_eval, rtol=rtol * relax, atol=atol * relax)
-            if solution.success:
-                loosest = max(loosest, rtol * relax)
-                break
-        else:
-            raise MonolithicError(f"the monolithic integration failed in [{a:.6g}, {b:.6g}] s: {solution.message}")
-        for k, t in enumerate(solution.t[:-1]):
-            rows.append({"time": t, **system.signals(t, solution.y[:, k])})
-        y = solution.y[:, -1]
+    bar = progress.bar(sim.stop_time - sim.start_time, "monolithic", "s simulated")
+
+    def rhs(t, yy):
+        if t - sim.start_time - bar.n > 1e-3 * bar.total:
+            bar.update(t - sim.start_time - bar.n)
+        return system.evaluate(t, yy)[0]
+
+    with bar:
+        for a, b in zip(pieces[:-1], pieces[1:]):
+            inside = times[(times >= a) & (times < b)]
+            t_eval = np.append(inside, b)
+            for relax in RELAXATIONS:  # the distribution's active-set switches can stall a tight solve
+                solution = solve_ivp(rhs, (a, b), y, method="Radau",
+                                     t_eval=t_eval, rtol=rtol * relax, atol=atol * relax)
+                if solution.success:
+                    loosest = max(loosest, rtol * relax)
+                    break
+            else:
+                raise MonolithicError(f"the monolithic integration failed in [{a:.6g}, {b:.6g}] s: {solution.message}")
+            for k, t in enumerate(solution.t[:-1]):
+                rows.append({"time": t, **system.signals(t, solution.y[:, k])})
+            y = solution.y[:, -1]
     if times[-1] == sim.stop_time:
         rows.append({"time": sim.stop_time, **system.signals(sim.stop_time, y)})
     table = pd.DataFrame(rows)

@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from cosim import progress  # noqa: E402
 from cosim.errors import UserError  # noqa: E402
 from cosim.leg import MUSCLES  # noqa: E402
 
@@ -274,7 +275,13 @@ def plot_results(csv: str | Path, folder: str | Path | None = None) -> list[Path
     out = Path(folder) if folder is not None else csv.with_name(csv.stem + "_plots")
     out.mkdir(parents=True, exist_ok=True)
     events = _push_times(df)
-    written = [path for fig in FIGURES if (path := fig(df, out, events)) is not None]
+    written = []
+    with progress.bar(len(FIGURES), "plot", "figure") as done:
+        for figure in FIGURES:
+            path = figure(df, out, events)
+            if path is not None:
+                written.append(path)
+            done.update()
     if note:
         (out / "NOTE.txt").write_text(note + "\n", encoding="utf-8")
     return written

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cosim import progress
+
 from .plots import plot_results
 from .run import run_file
 
@@ -20,9 +22,12 @@ def shipped_scenarios(folder: Path) -> list[Path]:
 def regenerate(scenarios: Path, results: Path) -> list[Path]:
     """Runs every scenario of ``scenarios`` into ``results``; returns the CSV paths."""
     written = []
-    for scenario in shipped_scenarios(scenarios):
-        csv = Path(results) / f"{scenario.stem}.csv"
-        run_file(scenario, csv, progress=False)
-        plot_results(csv, Path(results) / f"{scenario.stem}_plots")
-        written.append(csv)
+    files = shipped_scenarios(scenarios)
+    with progress.bar(len(files), "references", "scenario") as done:
+        for scenario in files:
+            csv = Path(results) / f"{scenario.stem}.csv"
+            run_file(scenario, csv, progress=False)
+            plot_results(csv, Path(results) / f"{scenario.stem}_plots")
+            written.append(csv)
+            done.update()
     return written

@@ -1,9 +1,11 @@
 """Run a scenario: CSV of the recorded outputs plus a JSON sidecar describing the run.
 
 The sidecar ``<csv>.json`` holds the validated scenario, the SHA-256 of the scenario file,
-tool and dependency versions, the algorithm, step, units per column, wall time, real-time
-factor (simulated s per wall-clock s) and ``status``: "completed" or "ended early: ...".
-It is written whether the run completes or not; the partial CSV stays.
+tool and dependency versions, the algorithm, step, units per column, wall time (of the
+run, set-up of the components included, first-run compiles excluded), the compile time
+apart, real-time factor (simulated s per wall-clock s) and ``status``: "completed" or
+"ended early: ...". It is written whether the run completes or not; the partial results stay.
+A ``.parquet`` output is written as Parquet instead of CSV (needs pyarrow).
 """
 
 from __future__ import annotations
@@ -11,22 +13,31 @@ from __future__ import annotations
 import hashlib
 import importlib.metadata
 import json
+import logging
 import platform
 import time
 from pathlib import Path
 
 import cosim
-from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ProgressBar, Recorder
+from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ParquetWriter, ProgressBar, Recorder
+from cosim.engine.group import library as native_stepper
 from cosim.errors import UserError
+from cosim.leg.jit import compiling
 
-from .loader import load_built
+from .loader import Override, load_built
 from .system import algorithm
 
 PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
 
 
+_log = logging.getLogger(__name__)
+
+
 class RunFailed(UserError):
-    """A run stopped by a component error; the CSV and the sidecar keep what was recorded."""
+    """A run stopped by a component error; the CSV and the sidecar keep what was recorded
+    (exit code 1: the scenario was valid, its run failed)."""
+
+    exit_code = 1
 
     def __init__(self, message: str, cause: CosimError):
         super().__init__(message)
@@ -59,16 +70,28 @@ def sidecar_path(csv: Path) -> Path:
 
 
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None,
-             parallel: bool = True) -> dict:
-    """Run the scenario file; return the sidecar's content (``parallel``: see
-    `system.algorithm`). A component error or Ctrl-C
-    ends the run with RunFailed / RunInterrupted, after the sidecar (status "ended early: ...")
-    and the partial CSV are written."""
+             parallel: bool = True, overrides: tuple[Override, ...] = (), results_format: str | None = None) -> dict:
+    """Run the scenario file (with ``overrides``, see `loader.Override`); return the sidecar's
+    content (``parallel``: see `system.algorithm`). The first run on a machine compiles the
+    leg's kernels and the native stepper (and builds the FMUs): that is logged and timed apart
+    (``compile_time_s``), not in ``wall_time_s``. ``results_format`` "csv" | "parquet" (default:
+    from the output's suffix) sets the suffix of ``output``. A component error or Ctrl-C ends the run with
+    RunFailed / RunInterrupted, after the sidecar (status "ended early: ...") and the partial
+    results are written."""
     scenario_file = Path(scenario_file)
-    scenario, built, text = load_built(scenario_file)
-    csv = Path(output) if output is not None else default_output(scenario.name)
+    with compiling(on_first=lambda: _log.info("compiling leg kernels (first run only, cached next to cosim/leg)")) as clock:
+        scenario, built, text = load_built(scenario_file, overrides)
+        native_stepper()
+        csv = Path(output) if output is not None else default_output(scenario.name)
+        if results_format is not None:
+            csv = csv.with_suffix(f".{results_format}")
+        return _run(scenario_file, scenario, built, text, overrides, csv, progress, parallel, clock)
+
+
+def _run(scenario_file, scenario, built, text, overrides, csv, progress, parallel, clock) -> dict:
     csv.parent.mkdir(parents=True, exist_ok=True)
-    recorder = Recorder(built.outputs, [CsvWriter(csv, flush_every=100)], every=scenario.simulation.record_every)
+    sink = ParquetWriter(csv) if csv.suffix == ".parquet" else CsvWriter(csv)
+    recorder = Recorder(built.outputs, [sink], every=scenario.simulation.record_every)
     sim = scenario.simulation
     execution = Execution(built.system, algorithm(scenario, parallel), sim.step, sim.start_time, sim.stop_time,
                           events=built.events,
@@ -76,6 +99,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     meta = {
         "scenario_file": str(scenario_file),
         "scenario_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        "overrides": [override.option for override in overrides],
         "scenario": scenario.model_dump(mode="json"),
         "versions": versions(),
         "fmus": {"drive": str(built.models.drive), "muscle": str(built.models.muscle)},
@@ -89,6 +113,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         "csv": str(csv),
         "components": [c.name for c in built.system.components],
     }
+    compiled_before = clock.seconds
     start = time.perf_counter()
     failure: BaseException | None = None
     try:
@@ -100,7 +125,11 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         failure = error
         end_time = execution.time_reached
         meta["status"] = "ended early: " + " ".join(f"{type(error).__name__}: {error}".split())
-    wall = time.perf_counter() - start
+    compiled_during = clock.seconds - compiled_before
+    wall = time.perf_counter() - start - compiled_during
+    if clock.seconds:
+        _log.info("compiled leg kernels in %.1f s (not in the run's wall time)", clock.seconds)
+    meta["compile_time_s"] = clock.seconds
     meta["units"] = dict(recorder.units) if recorder.units else {}
     meta["end_time"] = end_time
     meta["wall_time_s"] = wall

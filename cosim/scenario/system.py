@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-import cosim
 from cosim.engine import (
     Adaptive,
     ConnectionCheckError,
@@ -56,7 +55,6 @@ from cosim.leg.trajectory import hip_position as planned_hip_position
 
 from .schema import GAIN_SI, Scenario
 
-REPO = Path(cosim.__file__).resolve().parents[1]
 SIDES = ("left", "right")
 JOINT_NAMES = ("hip", "knee", "ankle")
 
@@ -328,7 +326,8 @@ class Models:
 
 def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     """The MotorDrive and Muscle FMU files: explicit ones from the scenario (relative to
-    `base`, the scenario's folder), else built on demand (when out of date) into <repo>/fmus."""
+    `base`, the scenario's folder), else built on demand (when out of date) into
+    `builder.fmu_dir()` (fmus/ of a source checkout, else a user cache)."""
     base = base or Path.cwd()
     explicit = {}
     for key in ("drive", "muscle"):
@@ -341,9 +340,9 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     missing = [model for key, model in (("drive", "MotorDrive"), ("muscle", "Muscle")) if key not in explicit]
     built = {}
     if missing:
-        from cosim.toolchain.builder import build_all
+        from cosim.toolchain.builder import build_all, fmu_dir, modelica_dir
 
-        for result in build_all(REPO / "modelica", REPO / "fmus", fmi_version=2, only=missing):
+        for result in build_all(modelica_dir(), fmu_dir(), fmi_version=2, only=missing):
             built[result.model] = result.fmu
     return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"])
 

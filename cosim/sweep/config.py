@@ -25,10 +25,9 @@ import copy
 import hashlib
 import itertools
 import json
-import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import yaml
@@ -36,6 +35,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, Validatio
 
 from cosim.engine import ComponentError
 from cosim.scenario import loader
+from cosim.scenario.loader import check_key, parse_key, set_key
 from cosim.scenario.run import RunFailed
 from cosim.scenario.schema import Scenario
 
@@ -139,67 +139,6 @@ def run_yaml(scenario: Scenario, fmus: dict[str, str]) -> str:
     return yaml.safe_dump(data, sort_keys=False)
 
 
-# -- axis key paths --------------------------------------------------------------------------
-
-
-def parse_key(key: str) -> tuple:
-    """'external_forces.0.force' or 'external_forces[0].force' -> ('external_forces', 0, 'force')."""
-    parts = re.findall(r"[^.\[\]]+", key)
-    return tuple(int(p) if p.isdigit() else p for p in parts)
-
-
-def check_key(path: tuple, data: Any) -> str | None:
-    """Why `path` is not a key of the Scenario schema (given the base's `data`), or None."""
-    annotation: Any = Scenario
-    if not path:
-        return "is empty (expected a key path such as muscle.K)"
-    for depth, part in enumerate(path):
-        where = loader.format_path(path[:depth])
-        annotation = loader.strip_optional(annotation)
-        origin = get_origin(annotation)
-        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            if part not in annotation.model_fields:
-                owner = f"'{where}'" if depth else "a scenario"
-                return f"'{part}' is not a key of {owner} (allowed: {', '.join(annotation.model_fields)})"
-            annotation = annotation.model_fields[part].annotation
-        elif origin is dict:
-            key_type, annotation = get_args(annotation)
-            names = get_args(key_type) if get_origin(key_type) is Literal else ()
-            if names and part not in names:
-                return f"'{part}' is not a key of '{where}' (allowed: {', '.join(map(str, names))})"
-        elif origin in (tuple, list):
-            args = get_args(annotation)
-            length = len(data) if isinstance(data, (list, tuple)) else 0
-            if args and args[-1] is not Ellipsis and origin is tuple:
-                length = len(args)
-            if not isinstance(part, int):
-                return f"'{where}' is a list: expected an index, got '{part}'"
-            if part >= length:
-                return f"index {part} is out of range: '{where}' has {length} item(s) in the base scenario"
-            annotation = args[0] if (origin is list or args[-1] is Ellipsis) else args[part]
-        else:
-            name = getattr(annotation, "__name__", str(annotation))
-            return f"'{where}' is a {name} value: it has no key '{part}'"
-        data = data.get(part) if isinstance(data, dict) else (
-            data[part] if isinstance(data, (list, tuple)) and isinstance(part, int) and part < len(data) else None)
-    return None
-
-
-def set_key(data: dict, path: tuple, value: Any) -> None:
-    """Set `value` at `path` in the scenario data (a checked path), creating absent mappings."""
-    node = data
-    for i, part in enumerate(path[:-1]):
-        nxt = node[part] if isinstance(part, int) else node.get(part)
-        if nxt is None:
-            nxt = {}
-            node[part] = nxt
-        elif isinstance(nxt, tuple):
-            nxt = list(nxt)
-            node[part] = nxt
-        node = nxt
-    node[path[-1]] = copy.deepcopy(value)
-
-
 # -- combinations ----------------------------------------------------------------------------
 
 
@@ -257,10 +196,12 @@ def _validation_message(errors: ValidationError, doc: loader.Document) -> tuple[
     return loader.error_message(dict(first, loc=loc))
 
 
-def load(file: str | Path, output: str | Path | None = None, check_models: bool = True) -> Plan:
+def load(file: str | Path, output: str | Path | None = None, check_models: bool = True,
+         overrides: tuple[loader.Override, ...] = ()) -> Plan:
     """Read the sweep file, load its base scenario, generate and validate every run.
     Builds (or finds) the FMUs once, here in the client. Raises ScenarioError (one line,
-    exit code 2) for a mistake in the sweep file or its base scenario."""
+    exit code 2) for a mistake in the sweep file or its base scenario; ``overrides``
+    (command-line ``--set`` ...) change the base scenario."""
     from cosim.scenario.system import ModelError, build, fmu_paths
 
     file = Path(file)
@@ -277,7 +218,7 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
         base_text = base_file.read_text(encoding="utf-8")
     except OSError:
         raise doc.error(("base",), f"no such scenario file '{base_file}'") from None
-    base, base_doc = loader.parse(base_text, base_file)
+    base, base_doc = loader.parse(base_text, base_file, overrides)
     try:
         models = fmu_paths(base, base_file.parent)
     except ModelError as error:

@@ -24,6 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from cosim.compare import read_results
+from cosim.progress import bar
 from cosim.scenario.run import sidecar_path
 
 from . import metrics as metrics_
@@ -107,12 +108,6 @@ def _tasks(plan: Plan) -> tuple[dict[str, dict], dict[str, dict]]:
     return todo, reused
 
 
-def _progress(total: int, progress: bool | None):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc="sweep", unit="run", disable=None if progress is None else not progress)
-
-
 def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = None, serial: bool = False,
             n_workers: int = 2) -> SweepResult:
     """Run the plan's pending runs: on the Dask scheduler at `scheduler`, else on a new
@@ -121,11 +116,11 @@ def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = No
     todo, results = _tasks(plan)
     reused = len(results)
     plan.runs_dir.mkdir(parents=True, exist_ok=True)
-    with _progress(len(todo), progress) as bar:
+    with bar(len(todo), "sweep", "run", progress) as runs_done:
         if serial:
             for run, task in todo.items():
                 results[run] = run_task(task)
-                bar.update()
+                runs_done.update()
         elif todo:
             from distributed import Client, LocalCluster, as_completed
 
@@ -145,7 +140,7 @@ def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = No
                         results[run] = future.result()
                     except Exception as error:  # noqa: BLE001 - a lost worker, an unpicklable error...
                         results[run] = {"id": run, "status": "failed", "error": one_line(error), "metrics": {}}
-                    bar.update()
+                    runs_done.update()
     table = summary_table(plan, results)
     summary = plan.output / "summary.csv"
     table.to_csv(summary, index=False)

@@ -12,16 +12,20 @@ from __future__ import annotations
 import hashlib
 import importlib.metadata
 import json
+import logging
 import os
 import shutil
 import subprocess
 import tempfile
+import time
 import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from cosim import __version__
+import cosim
+from cosim import __version__, progress
+from cosim.cache import cache_dir
 from cosim.errors import UserError
 from cosim.toolchain import codegen, frontend, model_description, symbolic
 
@@ -32,6 +36,28 @@ FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.
                3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 CACHE_FILE = ".build-hashes.json"
+PACKAGE = Path(cosim.__file__).resolve().parent
+FMU_DIR_VARIABLE = "COSIM_FMU_DIR"
+
+_log = logging.getLogger(__name__)
+
+
+def modelica_dir() -> Path:
+    """The project's Modelica models: ``cosim/modelica`` of an installed package (the wheel
+    ships the repository's ``modelica/`` there), else ``modelica/`` of the source checkout."""
+    installed = PACKAGE / "modelica"
+    return installed if installed.is_dir() else PACKAGE.parent / "modelica"
+
+
+def fmu_dir() -> Path:
+    """Where the FMUs are built on demand: ``$COSIM_FMU_DIR`` if set; else ``fmus/`` of the
+    source checkout; else (an installed package) ``~/.cache/cosim/fmus/<cosim version>``
+    (``$XDG_CACHE_HOME`` moves ``~/.cache``)."""
+    if os.environ.get(FMU_DIR_VARIABLE):
+        return Path(os.environ[FMU_DIR_VARIABLE])
+    if (PACKAGE / "modelica").is_dir():
+        return cache_dir() / "fmus" / __version__
+    return PACKAGE.parent / "fmus"
 
 
 class ToolchainError(UserError):
@@ -153,11 +179,16 @@ def build_all(modelica_dir: Path, out_dir: Path, fmi_version: int = 2, force: bo
             stale.append((model_file, fmu, digest))
     for model_file, _, _ in stale:  # every source is checked before any FMU is replaced
         frontend.load(model_file)
-    for model_file, fmu, digest in stale:
-        build_fmu(model_file, out_dir, fmi_version)
-        cache[fmu.name] = digest
-        cache_path.write_text(json.dumps(cache, indent=1, sort_keys=True))
-        results.append(BuildResult(model_file.stem, fmu, rebuilt=True))
+    with progress.bar(len(stale), "build", "FMU", enabled=False if not stale else None) as done:
+        for model_file, fmu, digest in stale:
+            _log.info("building FMU %s from %s into %s", model_file.stem, model_file, out_dir)
+            started = time.perf_counter()
+            build_fmu(model_file, out_dir, fmi_version)
+            _log.info("built %s in %.1f s", fmu.name, time.perf_counter() - started)
+            cache[fmu.name] = digest
+            cache_path.write_text(json.dumps(cache, indent=1, sort_keys=True))
+            results.append(BuildResult(model_file.stem, fmu, rebuilt=True))
+            done.update()
     if only:
         missing = set(only) - {r.model for r in results}
         if missing:

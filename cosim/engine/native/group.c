@@ -243,3 +243,19 @@ void group_free(Group *g) {
     pthread_mutex_destroy(&g->lock);
     free(g);
 }
+
+/* Gets the outputs of `count` members (nothing else of them is used): the recorder's one call
+ * per step for every FMU. Returns the first failing member, or -1. */
+int members_get(Member *members, int count) {
+    for (int i = 0; i < count; i++) {
+        Member *m = &members[i];
+        int status = m->fmi3 ? ((Get3)m->get_real)(m->instance, m->output_refs, m->n_outputs, m->outputs,
+                                                    m->n_outputs)
+                             : ((Get2)m->get_real)(m->instance, m->output_refs, m->n_outputs, m->outputs);
+        if (status > WARNING) {
+            fail(m, CALL_GET, status);
+            return i;
+        }
+    }
+    return -1;
+}
