@@ -6,7 +6,9 @@ native group shared with a worker thread (the default), the native group on one 
 every FMU called from Python. Then where the time goes on one thread, where the parts add up
 to the wall time: the FMUs (the native group's calls: set, doStep and get of all 36 FMUs, in
 C), the Python leg component (dynamics and controller), and the master (input gather, events,
-bookkeeping). The parts are clocked by wrapping those calls for one extra run. Run by hand:
+bookkeeping). The parts are clocked by wrapping those calls for one extra run. Last, the
+walk as `cosim run` records it (the scenario's default outputs, 233 columns every step, to a
+CSV and to Parquet) next to the walk without recording, wall and CPU time. Run by hand:
 `python benchmarks/bench_walking.py`.
 """
 
@@ -15,10 +17,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import tempfile
 import time
 from pathlib import Path
 
-from cosim.engine import Execution, FmuComponent
+from cosim.engine import CsvWriter, Execution, FmuComponent, ParquetWriter, Recorder
 from cosim.engine.group import Group
 from cosim.scenario.loader import load_built
 from cosim.scenario.system import algorithm
@@ -55,15 +58,19 @@ class Stopwatch:
         pass
 
 
-def timed_run(scenario_file: Path, mode: dict) -> tuple[float, float, float, int]:
-    """(wall time of the run, of its stepping alone, simulated time (s), steps)."""
+def timed_run(scenario_file: Path, mode: dict, recording=None) -> tuple[float, float, float, int, float]:
+    """(wall time of the run, of its stepping alone, simulated time (s), steps, CPU time of
+    the process (s)); ``recording(outputs)``: a Recorder of the scenario's outputs, or None."""
     watch = Stopwatch()
-    ex, scenario = execution(scenario_file, **mode, observers=(watch,))
-    start = time.perf_counter()
+    scenario, built, _ = load_built(scenario_file)
+    observers = (watch,) if recording is None else (watch, recording(built.outputs))
+    ex, scenario = execution(scenario_file, **mode, observers=observers)
+    start, cpu = time.perf_counter(), time.process_time()
     summary = ex.run()
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu
     simulated = scenario.simulation.stop_time - scenario.simulation.start_time
-    return wall, watch.finished - watch.started, simulated, summary.steps
+    return wall, watch.finished - watch.started, simulated, summary.steps, cpu
 
 
 def clocked(owner, name: str, spent: dict, key: str) -> None:
@@ -107,12 +114,12 @@ def main() -> None:
     n_fmus = sum(isinstance(c, FmuComponent) for c in execution(args.scenario)[0].system.components)
     timed_run(args.scenario, MODES["native, one thread"])  # warm-up: numba cache, FMU extraction
     results = {name: min(timed_run(args.scenario, mode) for _ in range(args.repeat)) for name, mode in MODES.items()}
-    _, _, simulated, steps = results["native, worker thread"]
+    _, _, simulated, steps, _ = results["native, worker thread"]
     print(f"scenario {args.scenario.name}: {n_fmus} FMUs, {steps} steps of {simulated / steps * 1e3:g} ms, "
           f"load average {load:.2f} on {os.cpu_count()} cpus, best of {args.repeat}")
     print(f"  {'FMUs stepped by':<24} {'wall [s]':>9} {'real-time factor':>17} {'set-up+end [s]':>15} "
           f"{'per step [us]':>14}")
-    for name, (wall, stepping, _, _) in results.items():
+    for name, (wall, stepping, _, _, _) in results.items():
         print(f"  {name:<24} {wall:9.3f} {simulated / wall:17.2f} {wall - stepping:15.3f} "
               f"{stepping / steps * 1e6:14.1f}")
     print("  (real-time factor: simulated time over the run's whole wall time, set-up included;\n"
@@ -125,6 +132,23 @@ def main() -> None:
                           ("leg component (dynamics + controller)", parts["leg"]),
                           ("master (gather, events, bookkeeping)", master)):
         print(f"    {name:<44} {seconds / steps * 1e6:8.1f} us/step  {100 * seconds / total:5.1f} %")
+    recording(args.scenario, args.repeat)
+
+
+def recording(scenario_file: Path, repeat: int) -> None:
+    """The default stepping without recording, and recording the default outputs every step."""
+    folder = Path(tempfile.mkdtemp(prefix="bench-walking-"))
+    variants = {"no recording": None,
+                "default outputs -> CSV": lambda outputs: Recorder(outputs, [CsvWriter(folder / "walk.csv")]),
+                "default outputs -> Parquet": lambda outputs: Recorder(outputs, [ParquetWriter(folder / "walk.parquet")])}
+    mode = MODES["native, worker thread"]
+    print("  recording (native, worker thread; cosim run = default outputs -> CSV):")
+    print(f"    {'':<28} {'wall [s]':>9} {'real-time factor':>17} {'CPU [s]':>8}")
+    for name, make in variants.items():
+        wall, _, simulated, _, cpu = min(timed_run(scenario_file, mode, make) for _ in range(repeat))
+        print(f"    {name:<28} {wall:9.3f} {simulated / wall:17.2f} {cpu:8.3f}")
+    columns = len(Recorder(load_built(scenario_file)[1].outputs, []).columns)
+    print(f"    ({columns} columns per row; target >= 8x real time with the CSV)")
 
 
 if __name__ == "__main__":

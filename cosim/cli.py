@@ -368,6 +368,11 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"cosim {args.command}: error: {error}", file=sys.stderr)
         return error.exit_code
+    except OSError as error:  # a file or folder the system refuses: the environment's, not a bug
+        if args.debug:
+            traceback.print_exc()
+        print(f"cosim {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         if args.debug:
             traceback.print_exc()

@@ -22,14 +22,17 @@ def set_quiet(quiet: bool) -> None:
 
 class Lines:
     """tqdm's small interface (``update``, ``n``, ``total``, ``close``, a context manager)
-    printing ``desc: n/total unit (p %), t s`` at most every ``interval`` s, and at the end."""
+    printing ``desc: n/total unit (p %), t s`` at most every ``interval`` s, and at the end
+    (of a job shorter than ``interval`` only if ``final``)."""
 
-    def __init__(self, total: float | None, desc: str, unit: str, interval: float = LINE_INTERVAL) -> None:
+    def __init__(self, total: float | None, desc: str, unit: str, interval: float = LINE_INTERVAL,
+                 final: bool = False) -> None:
         self.total, self.desc, self.unit, self.n = total, desc, unit, 0
         self._interval = interval
         self._start = self._last = time.monotonic()
         self._printed = None  # n of the last line printed
         self._closed = False
+        self._final = final
 
     def update(self, n: float = 1) -> None:
         self.n += n
@@ -47,7 +50,8 @@ class Lines:
     def close(self) -> None:
         if not self._closed:
             self._closed = True
-            if time.monotonic() - self._start >= self._interval and self._printed != self.n:  # short jobs stay silent
+            long = self._final or time.monotonic() - self._start >= self._interval
+            if long and self._printed != self.n:
                 self._print(time.monotonic())
 
     def __enter__(self) -> "Lines":
@@ -58,8 +62,9 @@ class Lines:
 
 
 def bar(total: float | None, desc: str, unit: str = "it", enabled: bool | None = None):
-    """A progress bar over ``total`` units; ``enabled`` None: unless quiet."""
+    """A progress bar over ``total`` units; ``enabled`` None: unless quiet (and then, when
+    stderr is not a terminal, jobs shorter than a line's interval print nothing)."""
     on = not _quiet if enabled is None else enabled
     if on and not sys.stderr.isatty():
-        return Lines(total, desc, unit)
+        return Lines(total, desc, unit, final=enabled is True)
     return tqdm(total=total, desc=desc, unit=unit, disable=not on, file=sys.stderr, mininterval=0.2)

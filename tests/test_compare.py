@@ -51,5 +51,5 @@ def test_missing_signal_and_short_result_are_reported(tmp_path, reference, capsy
     write(tmp_path / "short.csv", [0.0, 0.5], **{"a.x": [0.0, 0.0], "a.y": [100.0, 100.0]})
     with pytest.raises(CompareError, match="did the run end early"):
         compare(read_results(tmp_path / "short.csv"), read_results(reference))
-    assert main(["compare", str(tmp_path / "nope.csv"), str(reference)]) == 1
+    assert main(["compare", str(tmp_path / "nope.csv"), str(reference)]) == 2  # cannot compare: not "out of band"
     assert "nope.csv: no such file" in capsys.readouterr().err

@@ -531,7 +531,10 @@ def describe_fmu(path: str | Path) -> str:
     path = Path(path)
     if not path.exists():
         raise ConfigurationError(f"{path}: no such FMU")
-    model = fmpy.read_model_description(str(path))
+    try:
+        model = fmpy.read_model_description(str(path))
+    except Exception as error:  # noqa: BLE001 - FMPy raises zipfile, XML and KeyError alike for a file that is no FMU
+        raise ConfigurationError(f"{path}: not an FMU ({type(error).__name__}: {' '.join(str(error).split())})") from None
     cosimulation = model.coSimulation
     lines = [
         f"{model.modelName}  (FMI {model.fmiVersion} Co-Simulation{'' if cosimulation else ' not supported'})",
