@@ -158,21 +158,32 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def convergence_runs(text: str, extrapolation: int) -> list[tuple[str, int]]:
+    """--algorithms ``jacobi,jacobi:2,gauss_seidel`` -> [(algorithm, extrapolation order)];
+    without ``:ORDER`` the scenario's own ``extrapolation``."""
+    from cosim.scenario.convergence import ALGORITHMS
+
+    runs = []
+    for item in text.split(","):
+        name, colon, order = item.strip().partition(":")
+        if name not in ALGORITHMS:
+            raise UserError(f"--algorithms: {name!r} is not one of {', '.join(ALGORITHMS)}")
+        if colon and order not in ("0", "1", "2"):
+            raise UserError(f"--algorithms: {item!r}: the extrapolation order is 0, 1 or 2")
+        runs.append((name, int(order) if colon else extrapolation))
+    return runs
+
+
 def _convergence(args: argparse.Namespace) -> int:
     from cosim.scenario import convergence
     from cosim.scenario.loader import load_built
 
     scenario, _, _ = load_built(args.scenario, _overrides(args))
-    own = scenario.simulation.extrapolation
     try:
         steps = [float(s) for s in args.steps.split(",")]
-        runs = [(a.split(":")[0], int(a.split(":")[1]) if ":" in a else own) for a in args.algorithms.split(",")]
     except ValueError:
-        raise UserError(f"--steps takes numbers and --algorithms NAME[:EXTRAPOLATION] lists, "
-                        f"got {args.steps!r}, {args.algorithms!r}") from None
-    unknown = [name for name, _ in runs if name not in convergence.ALGORITHMS]
-    if unknown:
-        raise UserError(f"--algorithms: {', '.join(unknown)} is not one of {', '.join(convergence.ALGORITHMS)}")
+        raise UserError(f"--steps takes comma-separated numbers, got {args.steps!r}") from None
+    runs = convergence_runs(args.algorithms, scenario.simulation.extrapolation)
     try:
         tolerances = [float(t) for t in args.tolerances.split(",")] if args.tolerances else []
     except ValueError:

@@ -1,7 +1,7 @@
 """Recording a shipped scenario: the block recorder (one native read of every FMU, orjson
 formatting) writes the same bytes as the writer it replaced, kept here as the reference:
 every component read through its own ``get`` after each step and each row written with
-``",".join(map(repr, row))``; the run's own CSV is byte-identical across reruns."""
+``",".join(map(repr, row))`` (reruns: tests/scenario/test_run.py)."""
 
 from pathlib import Path
 
@@ -11,7 +11,6 @@ import pytest
 from cosim.engine import CsvWriter, Execution, Recorder
 from cosim.engine.system import VariableRef
 from cosim.scenario.loader import load_built
-from cosim.scenario.run import run_file
 from cosim.scenario.system import algorithm
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -58,11 +57,3 @@ def test_walking_push_csv_is_byte_identical_to_the_previous_writer(tmp_path):
     assert len(built.outputs) == 233
     assert new.read_bytes() == old.read_bytes()
     assert len(new.read_text().splitlines()) == 1 + 2001
-
-
-@pytest.mark.slow
-def test_reruns_give_byte_identical_csvs(tmp_path):
-    first = run_file(SCENARIOS / "stance_push.yaml", tmp_path / "a.csv", progress=False)
-    run_file(SCENARIOS / "stance_push.yaml", tmp_path / "b.csv", progress=False)
-    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
-    assert first["compile_time_s"] >= 0 and first["wall_time_s"] > 0

@@ -1,0 +1,151 @@
+"""The command line's conventions: --set and its short forms validated exactly like the YAML,
+global options before or after any sub-command, the documented exit codes, an example in
+every sub-command's help, convergence's default extrapolation, progress lines off a terminal."""
+
+import argparse
+import io
+from pathlib import Path
+
+import pytest
+import yaml
+
+from cosim import cli, progress
+from cosim.cli import CommandParser, convergence_runs, main
+from cosim.scenario.loader import Override, ScenarioError, parse, set_key, parse_key
+
+ROOT = Path(__file__).resolve().parents[1]
+STANCE = ROOT / "scenarios" / "stance_push.yaml"
+
+
+def yaml_error(key: str, value: str) -> str:
+    """The message of the same change written into the YAML file (after 'file:line: ')."""
+    data = yaml.safe_load(STANCE.read_text())
+    set_key(data, parse_key(key), yaml.safe_load(value))
+    with pytest.raises(ScenarioError) as raised:
+        parse(yaml.safe_dump(data, sort_keys=False), "edited.yaml")
+    return str(raised.value).split(": ", 1)[1]
+
+
+@pytest.mark.parametrize("key, value", [
+    ("simulation.step", "abc"),                 # type
+    ("simulation.algorithm", "jakobi"),         # choices
+    ("simulation.stop_time", "-1"),             # bound
+    ("simulation.step", "0.0007"),              # semantic: does not divide the run
+    ("gains.e2", "{Kp: 40, Kd: -1}"),           # nested flow mapping
+    ("muscles", "[e2, x9]"),                    # list items
+    ("external_forces.0.start", "5"),           # outside the run
+    ("control", "{kp: 1, gain: 2}"),            # unknown key inside a mapping
+])
+def test_set_is_validated_exactly_like_the_yaml(key, value):
+    text = f"{key}={value}"
+    with pytest.raises(ScenarioError) as raised:
+        parse(STANCE.read_text(), STANCE, (Override.parse(text),))
+    message = str(raised.value)
+    assert message.startswith(f"--set {text}: ")
+    assert message.removeprefix(f"--set {text}: ") == yaml_error(key, value)
+
+
+def test_overrides_give_the_scenario_of_the_edited_yaml():
+    overrides = (Override.of("simulation.stop_time", "0.5", "--stop-time 0.5"), Override.of("simulation.step", "2e-3", "--step 2e-3"),
+                 Override(("outputs",), ["leg.hip_x"], "--outputs leg.hip_x"), Override.parse("muscle.K=3000"),
+                 Override.parse("external_forces.0.force=[50, 0]"))
+    overridden, _ = parse(STANCE.read_text(), STANCE, overrides)
+    data = yaml.safe_load(STANCE.read_text())
+    for override in overrides:
+        set_key(data, override.path, override.value)
+    edited, _ = parse(yaml.safe_dump(data), "edited.yaml")
+    assert overridden == edited
+    assert overridden.simulation.stop_time == 0.5 and overridden.muscle["K"] == 3000.0
+
+
+@pytest.mark.parametrize("text, message", [
+    ("simulation", "expected KEY.PATH=VALUE"),
+    ("simulation.stepp=1", "'stepp' is not a key of 'simulation' (allowed: step,"),
+    ("external_forces.3.start=0.1", "index 3 is out of range"),
+    ("simulation.step=[1", "not a YAML value"),
+])
+def test_set_key_mistakes_are_one_line_naming_the_option(text, message):
+    with pytest.raises(ScenarioError, match=r"^--set .*" + message.replace("(", r"\(").replace("[", r"\[")):
+        parse(STANCE.read_text(), STANCE, (Override.parse(text),))
+
+
+def test_exit_codes(tmp_path, capsys):
+    assert main(["validate", str(STANCE)]) == cli.EXIT_OK
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nsimulation: {algorithm: jakobi}\n")
+    assert main(["validate", str(bad)]) == cli.EXIT_USAGE
+    assert main(["validate", str(STANCE), "--set", "simulation.step=abc"]) == cli.EXIT_USAGE
+    with pytest.raises(SystemExit) as raised:  # argparse's own mistakes
+        main(["run"])
+    assert raised.value.code == cli.EXIT_USAGE
+    reference, shifted, garbage = tmp_path / "ref.csv", tmp_path / "shifted.csv", tmp_path / "garbage.csv"
+    reference.write_text("time,a.x\n0.0,0.0\n1.0,1.0\n")
+    shifted.write_text("time,a.x\n0.0,0.5\n1.0,1.5\n")
+    garbage.write_bytes(b"\xff\xfe\x00not a csv\n\x00\x00")
+    assert main(["compare", str(reference), str(reference)]) == cli.EXIT_OK
+    assert main(["compare", str(shifted), str(reference)]) == cli.EXIT_FAILED
+    assert main(["compare", str(garbage), str(reference)]) == cli.EXIT_USAGE
+    assert main(["compare", str(tmp_path / "none.csv"), str(reference)]) == cli.EXIT_USAGE
+    assert main(["info", str(reference)]) == cli.EXIT_USAGE  # not an FMU
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if "error" in line]  # the rest is argparse's usage
+    assert "Traceback" not in err and len(errors) == 6 and all(line.startswith("cosim ") for line in errors)
+
+
+def test_an_internal_error_is_one_line_asking_to_report_it(monkeypatch, capsys):
+    def broken(args):  # stands for a bug: an exception cosim does not expect
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr(cli, "_info", broken)
+    assert main(["info", "x.fmu"]) == cli.EXIT_INTERNAL
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error: ZeroDivisionError" in err and "please report it" in err
+    assert main(["info", "x.fmu", "--debug"]) == cli.EXIT_INTERNAL
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_global_options_go_before_or_after_the_sub_command(capsys):
+    for argv in (["--debug", "-q", "validate", str(STANCE)], ["validate", str(STANCE), "--debug", "-q"],
+                 ["-q", "validate", "--debug", str(STANCE)]):
+        args = cli._parser().parse_args(argv)
+        assert args.debug and args.quiet and args.verbose == 0
+    assert not cli._parser().parse_args(["validate", str(STANCE)]).debug
+    # a sub-command added later takes them without code of its own
+    parser = argparse.ArgumentParser()
+    cli._global_options(parser, top=True)
+    parser.add_subparsers(dest="command", parser_class=CommandParser).add_parser("report").add_argument("csv")
+    args = parser.parse_args(["report", "x.csv", "-v", "--fmu-dir", "/tmp/f"])
+    assert args.verbose == 1 and args.fmu_dir == Path("/tmp/f") and not args.debug
+    with pytest.raises(SystemExit) as raised:
+        main(["--version"])
+    assert raised.value.code == 0 and capsys.readouterr().out.strip() == f"cosim {cli.__version__}"
+
+
+def test_every_sub_command_shows_an_example():
+    parser = cli._parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    assert len(commands) >= 9
+    for name, command in commands.items():
+        assert f"examples:\n  cosim {name}" in command.format_help(), name
+
+
+def test_convergence_defaults_to_the_scenarios_extrapolation():
+    assert convergence_runs("jacobi,gauss_seidel:0,jacobi:2", 1) == [("jacobi", 1), ("gauss_seidel", 0), ("jacobi", 2)]
+    assert convergence_runs("jacobi", 0) == [("jacobi", 0)]
+    for wrong in ("jakobi", "jacobi:3", "jacobi:x"):
+        with pytest.raises(cli.UserError, match="--algorithms"):
+            convergence_runs(wrong, 1)
+
+
+def test_progress_off_a_terminal_is_a_line_every_few_seconds(monkeypatch):
+    stream = io.StringIO()
+    monkeypatch.setattr("sys.stderr", stream)
+    with progress.bar(4, "job", "step") as bar:  # not a terminal: lines, not a bar
+        assert isinstance(bar, progress.Lines)
+        bar.update(2)
+    assert stream.getvalue() == ""  # shorter than a line's interval: silent
+    lines = progress.Lines(4, "job", "step", interval=0.0)
+    lines.update(1)
+    lines.update(3)
+    lines.close()
+    assert stream.getvalue().splitlines() == ["job: 1/4 step (25 %), 0 s", "job: 4/4 step (100 %), 0 s"]
