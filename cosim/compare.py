@@ -5,6 +5,11 @@ where range is the span (max - min) of the reference signal, so a band is meanin
 signals near zero and for large ones alike (the idea of FMPy's validate_result and the
 Modelica Association's csv-compare, in its simplest form). Results on another time grid are
 interpolated linearly onto the reference times.
+
+Why not FMPy's ``validate_signal`` itself: it resamples the reference onto 1000 points, widens
+the band in time over 20 of them (2 % of the run: a delayed push response would pass), skips
+the first and last sample and returns only outlier flags; with a one-sample band on the
+reference's grid it is this band (tests/test_compare.py checks that they flag the same samples).
 """
 
 from __future__ import annotations

@@ -53,3 +53,28 @@ def test_missing_signal_and_short_result_are_reported(tmp_path, reference, capsy
         compare(read_results(tmp_path / "short.csv"), read_results(reference))
     assert main(["compare", str(tmp_path / "nope.csv"), str(reference)]) == 2  # cannot compare: not "out of band"
     assert "nope.csv: no such file" in capsys.readouterr().err
+
+
+def test_the_band_is_fmpys_validate_signal_without_its_time_widening():
+    """FMPy's validate_signal with a band one sample wide (dx=1) on the reference's own uniform
+    grid (num = its length) and dy = rtol flags exactly the interior samples cosim's band does
+    (atol 0); cosim keeps its own band for the per-sample check, see cosim/compare.py."""
+    from fmpy.util import validate_signal
+
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 2.0, 2001)
+    expected = np.sin(3 * t) + 0.3 * t
+    span, rtol = np.ptp(expected), 1e-2
+    for trial in range(20):
+        # deviations up to twice the band, none within 1 % of its edge (where resampling rounding decides)
+        size = rng.uniform(0.0, 2.0, len(t))
+        size[np.abs(size - 1.0) < 0.01] = 0.5
+        actual = expected + rng.choice([-1.0, 1.0], len(t)) * size * rtol * span * (rng.uniform(size=len(t)) < 0.01 * trial)
+        _, _, _, outside = validate_signal(t, actual, t.copy(), expected, num=len(t), dx=1, dy=rtol)
+        report, = compare(pd.DataFrame({"time": t, "s": actual}), pd.DataFrame({"time": t, "s": expected}),
+                          Tolerance(rtol=rtol, atol=0.0))
+        interior = np.abs(actual - expected)[1:-1] > rtol * span
+        assert np.array_equal(outside[1:-1], interior)
+        assert report.passed == (not np.any(np.abs(actual - expected) > rtol * span))
+        if interior.any():
+            assert report.first_violation <= t[1:-1][interior][0]
