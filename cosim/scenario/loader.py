@@ -133,7 +133,9 @@ class Document:
 
     def error(self, path: Path_, message: str, key: bool = False) -> ScenarioError:
         path = tuple(path)
-        owners = [p for p in self.overridden if path[:len(p)] == p or p[:len(path)] == path]
+        # an override owns the mistakes in what it set, above it, and beside it (a key it left missing)
+        owners = [p for p in self.overridden if path[:len(p)] == p or p[:len(path)] == path
+                  or (len(p) > 1 and path[:len(p) - 1] == p[:-1])]
         if owners:
             return ScenarioError(f"{self.overridden[max(owners, key=len)]}: {format_path(path)}: {message}")
         return ScenarioError(f"{self.file}:{self.line(path, key)}: {format_path(path)}: {message}")
@@ -192,6 +194,8 @@ def error_message(error: dict) -> tuple[Path_, str, bool]:
         bound = next(iter(error["ctx"].values()))
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
         return loc, f"{given!r} must be {op} {bound}", False
+    if kind == "value_error":  # raised by a validator of ours (a unit): its message is the whole story
+        return loc, str(error["ctx"]["error"]), False
     text = error["msg"]
     if given is not None and not isinstance(given, (dict, list)):
         text = f"{given!r}: {text[0].lower()}{text[1:]}"
@@ -255,7 +259,8 @@ def load_built(file: str | Path, overrides: tuple[Override, ...] = ()):
     mistake as ScenarioError."""
     text = read(file)
     scenario, doc = parse(text, file, overrides)
-    return scenario, check(scenario, doc), text
+    built = check(scenario, doc)
+    return built.scenario, built, text
 
 
 # -- key paths (overrides, sweep axes) ------------------------------------------------------

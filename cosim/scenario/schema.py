@@ -3,16 +3,19 @@ muscles and drives, the pushes and the run. Defaults are the paper's values.
 
 Units are SI except the motor gains, which are written in the paper's units (V/mm and
 V.s/mm, Kp = 50 read as 50 V per mm of cable position error) and converted to SI
-(x 1000: V/m, V.s/m) when they are passed to the MotorDrive FMU.
+(x 1000: V/m, V.s/m) when they are passed to the MotorDrive FMU. Gains and FMU parameter
+values may also be strings with a unit ("50 V/mm", "48 V", `quantities`).
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from cosim.leg import MUSCLES
+
+from .quantities import magnitude
 
 MuscleName = Literal[MUSCLES]  # type: ignore[valid-type]
 
@@ -31,11 +34,18 @@ class _Model(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
-class Gains(_Model):
-    """PD gains of one muscle's motor position controller, in the paper's units."""
+def _in(unit: str):
+    """A float field that also takes a string with a unit, converted to ``unit`` (pint syntax)."""
+    return BeforeValidator(lambda value: magnitude(value, unit))
 
-    Kp: float = Field(ge=0, description="Proportional gain, V/mm of cable position error")
-    Kd: float = Field(ge=0, description="Derivative gain, V.s/mm (V per mm/s of cable velocity error)")
+
+class Gains(_Model):
+    """PD gains of one muscle's motor position controller, in the paper's units (or strings
+    with a unit: "5e4 V/m")."""
+
+    Kp: Annotated[float, _in("V/mm")] = Field(ge=0, description="Proportional gain, V/mm of cable position error")
+    Kd: Annotated[float, _in("V*s/mm")] = Field(
+        ge=0, description="Derivative gain, V.s/mm (V per mm/s of cable velocity error)")
 
 
 def muscle_number(muscle: str) -> int:
@@ -149,10 +159,12 @@ class Scenario(_Model):
         (0.0, 0.0, 0.0, 0.0), description="Pretension of pairs 1..4, N")
     gains: dict[MuscleName, Gains] = Field(
         default_factory=dict, description="Motor PD gains per muscle in V/mm, V.s/mm (default: paper's, by muscle number)")
-    motor: dict[str, float] = Field(
-        default_factory=dict, description="MotorDrive FMU parameter overrides, name -> value in the FMU's unit")
-    muscle: dict[str, float] = Field(
-        default_factory=dict, description="Muscle FMU parameter overrides, name -> value in the FMU's unit")
+    motor: dict[str, float | str] = Field(
+        default_factory=dict, description="MotorDrive FMU parameter overrides, name -> value in the FMU's unit "
+                                          "(or a string with a unit, \"48 V\"; converted when the system is built)")
+    muscle: dict[str, float | str] = Field(
+        default_factory=dict, description="Muscle FMU parameter overrides, name -> value in the FMU's unit "
+                                          "(or a string with a unit, \"3 kN/m\")")
     leg_parameters: LegSettings = Field(default_factory=LegSettings, description="Leg geometry and masses")
     gait: GaitSettings = Field(default_factory=GaitSettings, description="Planned gait")
     control: ControlSettings = Field(default_factory=ControlSettings, description="Leg controller")

@@ -53,6 +53,7 @@ from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TO
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
+from .quantities import UnitMismatch, magnitude, pint_unit
 from .schema import GAIN_SI, Scenario
 
 SIDES = ("left", "right")
@@ -347,23 +348,35 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"])
 
 
-def _check_parameters(component: FmuComponent, overrides: dict, key: str) -> None:
-    """Every override names a parameter of the FMU and lies within its declared min..max."""
+def parameter_values(component: FmuComponent, overrides: dict, key: str) -> dict[str, float]:
+    """The overrides as numbers in the FMU's units (strings with a unit converted, its
+    dimension checked); every override names a parameter of the FMU and lies within its
+    declared min..max."""
     params = {n: v for n, v in component.variables.items() if v.causality is Causality.PARAMETER}
     declared = {v.name: v for v in component.model.modelVariables}
-    for name, value in overrides.items():
+    values = {}
+    for name, given in overrides.items():
         if name not in params:
             listing = ", ".join(f"{n} [{v.unit}]" if v.unit else n for n, v in params.items())
             raise ModelError((key, name), f"'{name}' is not a parameter of {component.path.stem} ({listing})")
+        try:
+            value = values[name] = magnitude(given, pint_unit(params[name].unit))
+        except UnitMismatch as error:
+            raise ModelError((key, name), f"{error}; {component.path.stem}.{name} is in {params[name].unit}") from None
         low, high = declared[name].min, declared[name].max
         if (low is not None and value < float(low)) or (high is not None and value > float(high)):
             unit = f" {params[name].unit}" if params[name].unit not in ("", "1") else ""
             raise ModelError((key, name), f"{value}{unit} is outside {component.path.stem}.{name}'s range "
                                           f"[{low}, {high}]{unit}")
+    return values
 
 
 @dataclass
 class Built:
+    """The engine system of ``scenario`` (the scenario as built: FMU parameter values in the
+    FMUs' units, numbers only)."""
+
+    scenario: Scenario
     system: System
     leg: LegComponent
     events: list
@@ -394,9 +407,9 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     (with the YAML key path) for a parameter or output the models do not have."""
     models = fmu_paths(s, base)
     probe = FmuComponent(models.drive, "probe_drive")
-    _check_parameters(probe, s.motor, "motor")
     muscle_probe = FmuComponent(models.muscle, "probe_muscle")
-    _check_parameters(muscle_probe, s.muscle, "muscle")
+    s = s.model_copy(update={"motor": parameter_values(probe, s.motor, "motor"),
+                             "muscle": parameter_values(muscle_probe, s.muscle, "muscle")})
     try:
         leg = LegComponent(s, {name: v.start for name, v in muscle_probe.variables.items()})
     except UnreachableError as error:
@@ -444,7 +457,7 @@ def build(s: Scenario, base: Path | None = None) -> Built:
             known = [n for n, v in names[comp].variables.items() if v.causality is not Causality.LOCAL or comp == "leg"]
             raise ModelError(("outputs", i), f"'{ref}': component '{comp}' has no variable '{var}' "
                              f"(it has: {', '.join(known)})")
-    return Built(system, leg, push_events(s), tuple(outputs), models)
+    return Built(s, system, leg, push_events(s), tuple(outputs), models)
 
 
 def default_outputs(s: Scenario) -> tuple[str, ...]:

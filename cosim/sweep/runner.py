@@ -25,6 +25,7 @@ import pandas as pd
 
 from cosim.compare import read_results
 from cosim.progress import bar
+from cosim.scenario.quantities import magnitude
 from cosim.scenario.run import sidecar_path
 
 from . import metrics as metrics_
@@ -49,7 +50,7 @@ def push_start(run: Run) -> float:
 
 
 def v_max(run: Run, default: float) -> float:
-    return float(run.scenario.motor.get("V_max", default))
+    return magnitude(run.scenario.motor.get("V_max", default), "V")
 
 
 def run_task(task: dict) -> dict:
