@@ -185,8 +185,8 @@ def csv_rows(rows: np.ndarray) -> bytes:
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     magnitude = np.abs(rows)
     other = (magnitude < 1e-4) & (magnitude >= 1e-9) | ~np.isfinite(rows)
-    text = orjson.dumps(np.where(other, np.nan, rows), option=orjson.OPT_SERIALIZE_NUMPY)[2:-2]
-    text = text.replace(b"],[", b"\n")
+    marked = np.where(other, np.nan, rows)
+    text = b"\n".join([orjson.dumps(row, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1] for row in marked])
     if other.any():
         pieces = text.split(b"null")
         merged = [b""] * (2 * len(pieces) - 1)
