@@ -112,18 +112,18 @@ class Recorder:
             _, variable = run.system.variable(reference)
             self.units[reference] = variable.unit
             grouped.setdefault(VariableRef.parse(reference).component, []).append((column, variable.name))
-        library = group.library() if any(
-            hasattr(run.system.components[run.system.position(name)], "group_member") for name in grouped) else None
+        native = [run.system.components[run.system.position(name)].steps_natively for name in grouped]
+        library = group.library() if any(native) else None
         self._probes, readers, members, self._handles = [], [], [], []
         offset = 0
-        for name, entries in grouped.items():
+        for (name, entries), reads_natively in zip(grouped.items(), native):
             component = run.system.components[run.system.position(name)]
             values = self._gathered[offset:offset + len(entries)]
             for position, (column, _) in enumerate(entries):
                 self._order[column] = offset + position
             offset += len(entries)
             handle = component.resolve([variable for _, variable in entries], values)
-            if library is not None and hasattr(component, "group_member"):
+            if library is not None and reads_natively:
                 readers.append(component)
                 members.append(component.group_member(None, handle))
                 self._handles.append(handle)  # the members point into it

@@ -70,9 +70,9 @@ def sidecar_path(csv: Path) -> Path:
 
 
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None,
-             parallel: bool = True, overrides: tuple[Override, ...] = (), results_format: str | None = None) -> dict:
+             one_thread: bool = False, overrides: tuple[Override, ...] = (), results_format: str | None = None) -> dict:
     """Run the scenario file (with ``overrides``, see `loader.Override`); return the sidecar's
-    content (``parallel``: see `system.algorithm`). The first run on a machine compiles the
+    content (``one_thread``: see `system.algorithm`). The first run on a machine compiles the
     leg's kernels and the native stepper (and builds the FMUs): that is logged and timed apart
     (``compile_time_s``), not in ``wall_time_s``. ``results_format`` "csv" | "parquet" (default:
     from the output's suffix) sets the suffix of ``output``. A component error or Ctrl-C ends the run with
@@ -85,15 +85,15 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         csv = Path(output) if output is not None else default_output(scenario.name)
         if results_format is not None:
             csv = csv.with_suffix(f".{results_format}")
-        return _run(scenario_file, scenario, built, text, overrides, csv, progress, parallel, clock)
+        return _run(scenario_file, scenario, built, text, overrides, csv, progress, one_thread, clock)
 
 
-def _run(scenario_file, scenario, built, text, overrides, csv, progress, parallel, clock) -> dict:
+def _run(scenario_file, scenario, built, text, overrides, csv, progress, one_thread, clock) -> dict:
     csv.parent.mkdir(parents=True, exist_ok=True)
     sink = ParquetWriter(csv) if csv.suffix == ".parquet" else CsvWriter(csv)
     recorder = Recorder(built.outputs, [sink], every=scenario.simulation.record_every)
     sim = scenario.simulation
-    execution = Execution(built.system, algorithm(scenario, parallel), sim.step, sim.start_time, sim.stop_time,
+    execution = Execution(built.system, algorithm(scenario, one_thread), sim.step, sim.start_time, sim.stop_time,
                           events=built.events,
                           observers=[recorder, ProgressBar(disable=None if progress is None else not progress)])
     meta = {
@@ -106,7 +106,7 @@ def _run(scenario_file, scenario, built, text, overrides, csv, progress, paralle
         "algorithm": sim.algorithm,
         "extrapolation": sim.extrapolation,
         "iterations": sim.iterations.model_dump() if sim.iterations else None,
-        "parallel": parallel,
+        "one_thread": one_thread,
         "step": sim.step,
         "start_time": sim.start_time,
         "stop_time": sim.stop_time,
@@ -120,6 +120,7 @@ def _run(scenario_file, scenario, built, text, overrides, csv, progress, paralle
         summary = execution.run()
         meta["status"] = "completed"
         meta["coupling"] = {k: v for k, v in vars(summary.coupling).items() if isinstance(v, (int, float))}
+        meta["coupling"]["algebraic_loops"] = [vars(loop) for loop in summary.coupling.algebraic_loops]
         end_time = summary.end_time
     except BaseException as error:  # noqa: BLE001 - re-raised below after the sidecar
         failure = error
