@@ -167,7 +167,7 @@ def convergence_runs(text: str, extrapolation: int) -> list[tuple[str, int]]:
     for item in text.split(","):
         name, colon, order = item.strip().partition(":")
         if name not in ALGORITHMS:
-            raise UserError(f"--algorithms: {name!r} is not one of {', '.join(ALGORITHMS)}")
+            raise UserError(f"--algorithms: {name} is not one of {', '.join(ALGORITHMS)}")
         if colon and order not in ("0", "1", "2"):
             raise UserError(f"--algorithms: {item!r}: the extrapolation order is 0, 1 or 2")
         runs.append((name, int(order) if colon else extrapolation))

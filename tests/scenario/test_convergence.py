@@ -66,5 +66,5 @@ def test_convergence_command_writes_table_and_plot(tmp_path, capsys):
                  "--steps", "0.004,0.002", "--algorithms", "jacobi,jacobi:1", "-o", str(out)]) == 0
     assert (out / "convergence.csv").exists() and (out / "convergence.png").exists()
     assert "observed_order" in capsys.readouterr().out
-    assert main(["convergence", str(ROOT / "scenarios" / "stance.yaml"), "--algorithms", "jakobi"]) == 1
+    assert main(["convergence", str(ROOT / "scenarios" / "stance.yaml"), "--algorithms", "jakobi"]) == 2  # argument mistake
     assert "jakobi is not one of jacobi, gauss_seidel" in capsys.readouterr().err
