@@ -33,8 +33,11 @@ MODES = {"native, worker thread": dict(native=True, one_thread=False),
 
 
 def execution(scenario_file: Path, native: bool = True, one_thread: bool = False,
-              observers: tuple = ()) -> tuple[Execution, object]:
+              observers: tuple = (), recording=None) -> tuple[Execution, object]:
+    """The run; ``recording(outputs)``: an observer recording the scenario's outputs, or None."""
     scenario, built, _ = load_built(scenario_file)
+    if recording is not None:
+        observers = (*observers, recording(built.outputs))
     sim = scenario.simulation
     coupling = dataclasses.replace(algorithm(scenario), native=native, one_thread=one_thread)
     return Execution(built.system, coupling, sim.step, sim.start_time, sim.stop_time, events=built.events,
@@ -60,11 +63,9 @@ class Stopwatch:
 
 def timed_run(scenario_file: Path, mode: dict, recording=None) -> tuple[float, float, float, int, float]:
     """(wall time of the run, of its stepping alone, simulated time (s), steps, CPU time of
-    the process (s)); ``recording(outputs)``: a Recorder of the scenario's outputs, or None."""
+    the process (s)); ``recording``: see `execution`."""
     watch = Stopwatch()
-    scenario, built, _ = load_built(scenario_file)
-    observers = (watch,) if recording is None else (watch, recording(built.outputs))
-    ex, scenario = execution(scenario_file, **mode, observers=observers)
+    ex, scenario = execution(scenario_file, **mode, observers=(watch,), recording=recording)
     start, cpu = time.perf_counter(), time.process_time()
     summary = ex.run()
     wall = time.perf_counter() - start

@@ -11,6 +11,9 @@ components (Python ones) in between, with the GIL released while waiting in ``fi
 failure is handed back to the failing member's component (``group_failure``), which builds
 the error its own calls would have raised.
 
+A ``Reader`` gets the outputs of many instances in one call (the recorder's read of every
+FMU after each step), through the same ``Member`` descriptions.
+
 The C source (``native/group.c``) is compiled at first use with ``$CC`` (default gcc) into
 ``$XDG_CACHE_HOME/cosim`` (default ``~/.cache/cosim``) under the hash of source and flags,
 written to a temporary file and renamed, so parallel processes share one build. Without a
