@@ -244,6 +244,7 @@ class ParquetWriter:
         except ImportError:
             raise ConfigurationError("Parquet output needs pyarrow: pip install 'cosim[parquet]'") from None
         self._pa, self._pq = pyarrow, pyarrow.parquet
+        pyarrow.array(np.zeros(1))  # the first conversion loads pyarrow's pandas shim (~1 s): not in the run
         self.path = Path(path)
         self._group_rows = group_rows
         self._pending: list[np.ndarray] = []
@@ -265,7 +266,8 @@ class ParquetWriter:
     def _write_group(self) -> None:
         if self._pending:
             block = np.concatenate(self._pending)
-            self._writer.write_table(self._pa.Table.from_arrays(list(block.T), schema=self._schema))
+            columns = [self._pa.array(np.ascontiguousarray(column)) for column in block.T]
+            self._writer.write_table(self._pa.Table.from_arrays(columns, schema=self._schema))
             self._pending, self._rows = [], 0
 
     def finish(self) -> None:

@@ -104,3 +104,13 @@ def test_a_mistake_in_the_base_scenario_names_the_base_file(write_sweep, tmp_pat
     path = write_sweep("base: ../bad.yaml\naxes:\n  muscle.K: [1]\n")
     with pytest.raises(ScenarioError, match=r"bad\.yaml:3: simulation\.algorithm: 'jakobi' is not one of"):
         load(path)
+
+
+def test_command_line_overrides_change_the_base_scenario(write_sweep):
+    from cosim.scenario.loader import Override
+
+    plan = load(write_sweep(HEAD + "axes:\n  muscle.K: [20000, 30000]\n"),
+                overrides=(Override.of("simulation.stop_time", "0.05", "--stop-time 0.05"),))
+    assert [r.scenario.simulation.stop_time for r in plan.runs] == [0.05, 0.05]
+    with pytest.raises(ScenarioError, match=r"^--set simulation.step=x: simulation.step: 'x'"):
+        load(write_sweep(HEAD + "axes:\n  muscle.K: [20000]\n", "b.yaml"), overrides=(Override.parse("simulation.step=x"),))
