@@ -45,6 +45,7 @@ def test_wheel_in_a_fresh_venv_runs_a_scenario_outside_the_repository(tmp_path):
     shutil.copy(ROOT / "scenarios" / "stance.yaml", outside / "stance.yaml")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "COSIM_FMU_DIR")}
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    env["NUMBA_DISABLE_JIT"] = "1"  # the leg's kernels as Python: 50 steps, no 15-30 s compile of a fresh install
     located = subprocess.run([python, "-c", "import cosim; print(cosim.__file__)"], cwd=outside, env=env,
                              check=True, capture_output=True, text=True).stdout
     assert located.startswith(packages)
