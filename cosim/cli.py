@@ -90,10 +90,12 @@ def _overrides(args: argparse.Namespace) -> tuple:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from cosim.toolchain.builder import build_all, fmu_dir, modelica_dir
+    from cosim.toolchain.builder import FMU_DIR_VARIABLE, build_all, fmu_dir, modelica_dir
 
-    results = build_all(args.modelica or modelica_dir(), args.out or fmu_dir(), fmi_version=args.fmi_version,
-                        force=args.force, only=args.models or None)
+    local = args.modelica is None and Path("modelica").is_dir()  # a project folder: modelica/ -> fmus/
+    modelica = args.modelica or (Path("modelica") if local else modelica_dir())
+    out = args.out or (Path("fmus") if local and not os.environ.get(FMU_DIR_VARIABLE) else fmu_dir())
+    results = build_all(modelica, out, fmi_version=args.fmi_version, force=args.force, only=args.models or None)
     for result in results:
         state = "built" if result.rebuilt else "up to date"
         print(f"{result.fmu}  ({state}, FMI {args.fmi_version}.0 Co-Simulation)")
@@ -260,9 +262,9 @@ def _parser() -> argparse.ArgumentParser:
                                                  "cosim build Muscle --fmi-version 3 --out /tmp/fmus"))
     build.add_argument("models", nargs="*", help="model names to build (default: every model in --modelica)")
     build.add_argument("--modelica", type=Path, default=None,
-                       help="folder of .mo files (default: the project's models: modelica/ of a source checkout, "
-                            "else those installed with cosim)")
-    build.add_argument("--out", type=Path, default=None, help="folder for the .fmu files (default: --fmu-dir's)")
+                       help="folder of .mo files (default: ./modelica if there is one, else cosim's own models)")
+    build.add_argument("--out", type=Path, default=None,
+                       help="folder for the .fmu files (default: ./fmus next to ./modelica, else --fmu-dir's)")
     build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default: 2)")
     build.add_argument("--force", action="store_true", help="rebuild even when nothing changed")
     build.set_defaults(handler=_build)

@@ -179,6 +179,8 @@ def build_all(modelica_dir: Path, out_dir: Path, fmi_version: int = 2, force: bo
             stale.append((model_file, fmu, digest))
     for model_file, _, _ in stale:  # every source is checked before any FMU is replaced
         frontend.load(model_file)
+    if stale:
+        c_compiler()  # no compiler: said before any build starts
     with progress.bar(len(stale), "build", "FMU", enabled=False if not stale else None) as done:
         for model_file, fmu, digest in stale:
             _log.info("building FMU %s from %s into %s", model_file.stem, model_file, out_dir)
