@@ -353,12 +353,20 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Stderr(logging.StreamHandler):
+    """Writes to whatever sys.stderr is when a message comes (main() may run more than once in a process)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.stream = sys.stderr
+        super().emit(record)
+
+
 def _configure(args: argparse.Namespace) -> None:
     """Messages (logging of the cosim package) and progress bars as -q / -v ask; --fmu-dir."""
     from cosim import progress
 
     progress.set_quiet(args.quiet)
-    handler = logging.StreamHandler(sys.stderr)
+    handler = _Stderr()
     handler.setFormatter(logging.Formatter(f"cosim {args.command}: %(message)s"))
     log = logging.getLogger("cosim")
     log.handlers[:] = [handler]
