@@ -21,6 +21,7 @@ from tests.conftest import ROOT
 
 @pytest.mark.slow
 def test_wheel_in_a_fresh_venv_runs_a_scenario_outside_the_repository(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "COSIM_FMU_DIR")}  # not the checkout
     source = tmp_path / "source"  # what a checkout holds, without build artefacts
     source.mkdir()
     for name in ("pyproject.toml", "setup.py", "README.md"):
@@ -28,22 +29,21 @@ def test_wheel_in_a_fresh_venv_runs_a_scenario_outside_the_repository(tmp_path):
     for folder in ("cosim", "modelica"):
         shutil.copytree(ROOT / folder, source / folder, ignore=shutil.ignore_patterns("__pycache__", "*.so"))
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path / "dist"), str(source)],
-                   check=True, capture_output=True)
+                   check=True, capture_output=True, env=env)
     wheel, = (tmp_path / "dist").glob(f"cosim-{__version__}-*.whl")
 
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, env=env)
     python = venv / "bin" / "python"
     packages = subprocess.run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                              check=True, capture_output=True, text=True).stdout.strip()
-    with open(f"{packages}/dependencies.pth", "w") as pth:  # the dependencies, after the venv's own packages
+                              check=True, capture_output=True, text=True, env=env).stdout.strip()
+    subprocess.run([python, "-m", "pip", "install", "--no-deps", "-q", str(wheel)], check=True, capture_output=True, env=env)
+    with open(f"{packages}/dependencies.pth", "w") as pth:  # then the dependencies, after the venv's own packages
         pth.write("\n".join(site.getsitepackages()) + "\n")
-    subprocess.run([python, "-m", "pip", "install", "--no-deps", "-q", str(wheel)], check=True, capture_output=True)
 
     outside = tmp_path / "elsewhere"
     outside.mkdir()
     shutil.copy(ROOT / "scenarios" / "stance.yaml", outside / "stance.yaml")
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "COSIM_FMU_DIR")}
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
     env["NUMBA_DISABLE_JIT"] = "1"  # the leg's kernels as Python: 50 steps, no 15-30 s compile of a fresh install
     located = subprocess.run([python, "-c", "import cosim; print(cosim.__file__)"], cwd=outside, env=env,
