@@ -148,8 +148,8 @@ def recording(scenario_file: Path, repeat: int) -> None:
     for name, make in variants.items():
         wall, _, simulated, _, cpu = min(timed_run(scenario_file, mode, make) for _ in range(repeat))
         print(f"    {name:<28} {wall:9.3f} {simulated / wall:17.2f} {cpu:8.3f}")
-    columns = len(Recorder(load_built(scenario_file)[1].outputs, []).columns)
-    print(f"    ({columns} columns per row; target >= 8x real time with the CSV)")
+    outputs = len(load_built(scenario_file)[1].outputs)
+    print(f"    ({outputs} outputs and the time per row, every step; target >= 8x real time with the CSV)")
 
 
 if __name__ == "__main__":
