@@ -7,3 +7,8 @@ class UserError(Exception):
     unless a subclass says the job ran and its outcome failed (1)."""
 
     exit_code = 2
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread by the CLI's handler: every path that stops
+    cleanly on Ctrl-C stops the same way on it (exit code 143 = 128 + SIGTERM)."""

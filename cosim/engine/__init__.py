@@ -32,7 +32,8 @@ Concepts, one module each, after libcosim:
   (fixed), a given ``step_sequence`` of ticks, or chosen by ``Adaptive`` (power-of-two
   ticks, landing on event times and the stop time); ``RunSummary`` reports
   accepted/rejected steps and the smallest/largest step.
-- **observers** (``observers``): ``Recorder`` feeding ``CsvWriter`` / ``ParquetWriter`` / ``Table`` sinks, and
+- **observers** (``observers``): ``Recorder`` feeding ``CsvWriter`` / ``ParquetWriter`` / ``Table`` sinks,
+  ``Statistics`` (extremes, RMS, time with flags set, without keeping samples) and
   ``ProgressBar``.
 - **errors** (``errors``): ``CosimError`` and its subclasses.
 
@@ -59,7 +60,8 @@ from .errors import (
 from .events import Event, Ramp, SetValue
 from .execution import Execution, RunSummary
 from .fmu import FmuComponent, describe_fmu
-from .observers import CsvWriter, Observer, ParquetWriter, ProgressBar, Recorder, RunInfo, Sink, Table
+from .observers import (CsvWriter, Observer, ParquetWriter, ProgressBar, Recorder, RunInfo, SignalStatistics,
+                        Sink, Statistics, Table)
 from .system import Connection, System
 from .timebase import TimeBase
 from .variables import Causality, Variability, Variable, VariableType
@@ -93,7 +95,9 @@ __all__ = [
     "RunInfo",
     "RunSummary",
     "SetValue",
+    "SignalStatistics",
     "Sink",
+    "Statistics",
     "System",
     "Table",
     "TimeBase",

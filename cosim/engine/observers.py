@@ -1,12 +1,14 @@
 """Observers: notified by the execution after each step; they never sit in stepping code.
 
 ``Recorder`` samples chosen variables every n completed steps and hands rows in blocks to sinks
-(``CsvWriter``, ``ParquetWriter``, ``Table``); ``ProgressBar`` shows progress.
+(``CsvWriter``, ``ParquetWriter``, ``Table``); ``Statistics`` accumulates extremes, RMS and
+time with flags set without keeping samples; both read through a ``Gather``; ``ProgressBar``
+shows progress.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Protocol
@@ -67,11 +69,53 @@ class Sink(Protocol):
 
 @dataclass(eq=False)
 class _Probe:
-    """Recorded variables of one component read through its own ``get`` into ``values``."""
+    """Variables of one component read through its own ``get`` into ``values``."""
 
     component: object
     handle: object
     values: np.ndarray
+
+
+class Gather:
+    """Reads ``variables`` ("component.variable") of a system into a float array, in order:
+    every FMU's in one native call (`group.Reader`; per component through Python without a
+    C compiler), every other component's through its ``get``, then one ``take``."""
+
+    def __init__(self, system: System, variables: Sequence[str]) -> None:
+        grouped: dict[str, list[tuple[int, str]]] = {}
+        for column, reference in enumerate(variables):
+            _, variable = system.variable(reference)
+            grouped.setdefault(VariableRef.parse(reference).component, []).append((column, variable.name))
+        components = [system.components[system.position(name)] for name in grouped]
+        library = group.library() if any(c.steps_natively for c in components) else None
+        self._gathered = np.zeros(len(variables))
+        self._order = np.zeros(len(variables), dtype=np.intp)
+        self._probes: list[_Probe] = []
+        self._handles = []  # the native members point into them
+        readers, members, offset = [], [], 0
+        for component, entries in zip(components, grouped.values()):
+            values = self._gathered[offset:offset + len(entries)]
+            for position, (column, _) in enumerate(entries):
+                self._order[column] = offset + position
+            offset += len(entries)
+            handle = component.resolve([variable for _, variable in entries], values)
+            if library is not None and component.steps_natively:
+                readers.append(component)
+                members.append(component.group_member(None, handle))
+                self._handles.append(handle)
+            else:
+                self._probes.append(_Probe(component, handle, values))
+        self._reader = group.Reader(library, readers, members) if members else None
+
+    def read(self, out: np.ndarray) -> None:
+        """The current values into ``out`` (contiguous float64, one per variable)."""
+        for probe in self._probes:
+            probe.component.get(probe.handle, probe.values)
+        if self._reader is not None:
+            failure = self._reader.read()
+            if failure is not None:
+                raise failure
+        self._gathered.take(self._order, out=out)
 
 
 class Recorder:
@@ -80,10 +124,7 @@ class Recorder:
     Steps are counted as they are notified, so a variable-step run records every
     ``every``-th accepted step. The initial values and the final step are always recorded.
     Rows are buffered and handed to the sinks ``block_rows`` at a time (and whatever is
-    buffered when the run finishes or ends early). Each step reads every FMU's recorded
-    variables into one array in a single native call (`group.Reader`; per component through
-    Python without a C compiler), the Python components' through their ``get``, and fills the
-    row with one ``take`` from that array.
+    buffered when the run finishes or ends early); each row is read by a `Gather`.
     """
 
     def __init__(self, variables: Sequence[str], sinks: Sequence[Sink], every: int = 1,
@@ -97,39 +138,15 @@ class Recorder:
         self._every = every
         self._block = np.zeros((max(1, block_rows), len(self.columns)))
         self._filled = 0
-        self._gathered = np.zeros(len(self.variables))
-        self._order = np.zeros(len(self.variables), dtype=np.intp)
-        self._probes: list[_Probe] = []
-        self._reader: group.Reader | None = None
-        self._handles: list = []
+        self._gather: Gather | None = None
         self._last_step = 0
         self._count = 0
 
     def simulation_started(self, run: RunInfo) -> None:
         self.units = {"time": "s"}
-        grouped: dict[str, list[tuple[int, str]]] = {}
-        for column, reference in enumerate(self.variables):
-            _, variable = run.system.variable(reference)
-            self.units[reference] = variable.unit
-            grouped.setdefault(VariableRef.parse(reference).component, []).append((column, variable.name))
-        native = [run.system.components[run.system.position(name)].steps_natively for name in grouped]
-        library = group.library() if any(native) else None
-        self._probes, readers, members, self._handles = [], [], [], []
-        offset = 0
-        for (name, entries), reads_natively in zip(grouped.items(), native):
-            component = run.system.components[run.system.position(name)]
-            values = self._gathered[offset:offset + len(entries)]
-            for position, (column, _) in enumerate(entries):
-                self._order[column] = offset + position
-            offset += len(entries)
-            handle = component.resolve([variable for _, variable in entries], values)
-            if library is not None and reads_natively:
-                readers.append(component)
-                members.append(component.group_member(None, handle))
-                self._handles.append(handle)  # the members point into it
-            else:
-                self._probes.append(_Probe(component, handle, values))
-        self._reader = group.Reader(library, readers, members) if members else None
+        for reference in self.variables:
+            self.units[reference] = run.system.variable(reference)[1].unit
+        self._gather = Gather(run.system, self.variables)
         self._last_step = run.step_count
         self._count = 0
         self._filled = 0
@@ -141,15 +158,9 @@ class Recorder:
         self._count = count + 1
         if count % self._every and step != self._last_step:
             return
-        for probe in self._probes:
-            probe.component.get(probe.handle, probe.values)
-        if self._reader is not None:
-            failure = self._reader.read()
-            if failure is not None:
-                raise failure
         row = self._block[self._filled]
         row[0] = time
-        self._gathered.take(self._order, out=row[1:])
+        self._gather.read(row[1:])
         self._filled += 1
         if self._filled == len(self._block):
             self._hand_over()
@@ -317,6 +328,91 @@ class Table:
     def column(self, variable: str) -> np.ndarray:
         """Recorded values of ``variable`` ("component.variable")."""
         return self.rows[:, self.columns.index(variable)]
+
+
+@dataclass(frozen=True)
+class SignalStatistics:
+    """One variable over a run: extremes with the time they were reached (s), peak |x| and
+    RMS (each sample held until the next). NaN samples are skipped by the extremes."""
+
+    minimum: float
+    time_of_minimum: float
+    maximum: float
+    time_of_maximum: float
+    peak: float
+    rms: float
+
+
+class Statistics:
+    """Running statistics of ``variables`` ("component.variable") over the completed steps
+    (the initial values included), without keeping the samples:
+
+    - per variable a `SignalStatistics`;
+    - per named group of ``flags`` (variables read as set when > 0.5) the time (s) during
+      which any of them is set (`flag_times`);
+    - ``constants``: variables read once after the initialisation (e.g. parameters).
+
+    A sample at t_k stands for the interval [t_k, t_k+1) (the last one for none), so
+    times and RMS cover the run's length ``duration`` (s).
+    """
+
+    def __init__(self, variables: Sequence[str], flags: Mapping[str, Sequence[str]] | None = None,
+                 constants: Sequence[str] = ()) -> None:
+        flags = dict(flags or {})
+        self.variables = tuple(dict.fromkeys([*variables, *(v for group in flags.values() for v in group)]))
+        position = {v: k for k, v in enumerate(self.variables)}
+        self._groups = {name: np.array([position[v] for v in group], dtype=np.intp) for name, group in flags.items()}
+        self._constant_names = tuple(constants)
+        self.constants: dict[str, float] = {}
+        self.duration = 0.0
+
+    def simulation_started(self, run: RunInfo) -> None:
+        n = len(self.variables)
+        self._gather = Gather(run.system, self.variables)
+        self._row, self._previous = np.zeros(n), np.zeros(n)
+        self._minimum, self._maximum = np.full(n, np.inf), np.full(n, -np.inf)
+        self._time_of_minimum, self._time_of_maximum = np.zeros(n), np.zeros(n)
+        self._peak, self._square = np.zeros(n), np.zeros(n)
+        self._flag_time = np.zeros(len(self._groups))
+        self._time: float | None = None
+        self.duration = 0.0
+        values = np.zeros(len(self._constant_names))
+        Gather(run.system, self._constant_names).read(values)
+        self.constants = dict(zip(self._constant_names, values.tolist()))
+
+    def step_completed(self, step: int, time: float) -> None:
+        row, previous = self._previous, self._row  # swap: the last sample becomes the previous
+        self._row, self._previous = row, previous
+        self._gather.read(row)
+        if self._time is not None:
+            dt = time - self._time
+            self.duration += dt
+            self._square += dt * previous * previous
+            for k, flagged in enumerate(self._groups.values()):
+                if np.any(previous[flagged] > 0.5):
+                    self._flag_time[k] += dt
+        self._time = time
+        lower, higher = row < self._minimum, row > self._maximum
+        self._minimum[lower], self._time_of_minimum[lower] = row[lower], time
+        self._maximum[higher], self._time_of_maximum[higher] = row[higher], time
+        np.fmax(self._peak, np.abs(row), out=self._peak)
+
+    def simulation_finished(self, time: float) -> None:
+        pass
+
+    def simulation_aborted(self, time: float, reason: str) -> None:
+        pass
+
+    def flag_times(self) -> dict[str, float]:
+        """Per flag group the time (s) during which any of its variables was set."""
+        return dict(zip(self._groups, self._flag_time.tolist()))
+
+    def result(self) -> dict[str, SignalStatistics]:
+        """Per variable its statistics so far (RMS 0 before any step)."""
+        rms = np.sqrt(self._square / self.duration) if self.duration > 0 else np.zeros_like(self._square)
+        return {name: SignalStatistics(*(float(a[k]) for a in (self._minimum, self._time_of_minimum, self._maximum,
+                                                                 self._time_of_maximum, self._peak, rms)))
+                for k, name in enumerate(self.variables)}
 
 
 class ProgressBar:

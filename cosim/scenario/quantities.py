@@ -6,6 +6,7 @@ users write prefixes and units (kN, mH, rpm, g.cm^2) that the FMUs' SI unit tabl
 from __future__ import annotations
 
 import functools
+import math
 import re
 
 
@@ -40,10 +41,11 @@ def magnitude(value: float | str, unit: str) -> float:
         quantity = registry.Quantity(value)
     except (pint.errors.PintError, ValueError, SyntaxError, TypeError, AttributeError) as error:
         raise UnitMismatch(f"{value!r} is not a number with a unit ({' '.join(str(error).split())})") from None
-    if quantity.unitless:
-        return float(quantity.magnitude)
     try:
-        return float(quantity.to(unit).magnitude)
+        number = float(quantity.magnitude if quantity.unitless else quantity.to(unit).magnitude)
     except pint.errors.DimensionalityError:
         raise UnitMismatch(f"{value!r}: {quantity.units:~} is not a unit of {unit} "
                            f"({quantity.dimensionality} is not {registry.Unit(unit).dimensionality})") from None
+    if not math.isfinite(number):
+        raise UnitMismatch(f"{value!r} is not a finite number")
+    return number
