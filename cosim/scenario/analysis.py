@@ -22,10 +22,11 @@ from cosim.analysis.leg import Muscles, Posture, StaticLeg
 from cosim.analysis.series import planned_postures, recorded_postures
 from cosim.errors import UserError
 from cosim.leg import MuscleParameters, Phase
+from cosim.toolchain.builder import modelica_dir
 
 from .loader import ScenarioError, parse, read
 from .schema import Scenario
-from .system import REPO, leg_models
+from .system import leg_models
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ def muscle_defaults() -> dict[str, float]:
     """The Muscle model's parameter values (modelica/Muscle.mo), name -> value."""
     from cosim.toolchain.frontend import load
 
-    return {v.name: v.start for v in load(REPO / "modelica" / "Muscle.mo").variables if v.kind == "parameter"}
+    return {v.name: v.start for v in load(modelica_dir() / "Muscle.mo").variables if v.kind == "parameter"}
 
 
 def _scenario_of(csv: Path) -> Scenario:

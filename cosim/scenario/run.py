@@ -36,10 +36,10 @@ from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, Parqu
 from cosim.engine.group import library as native_stepper
 from cosim.errors import Terminated, UserError
 from cosim.leg.jit import compiling
+from cosim.toolchain.builder import fmu_dir
 
 from . import health
 from .loader import Override, load_built
-from .system import REPO
 from .systems import engine_algorithm
 
 PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
@@ -119,7 +119,7 @@ def check_output(csv: Path, inputs: Iterable[Path]) -> None:
 def run_inputs(scenario_file: Path, built) -> list[Path]:
     """Files a run reads and must never overwrite: the scenario, its FMUs and every
     project FMU in fmus/."""
-    return [scenario_file, *map(Path, built.fmu_files.values()), *sorted((REPO / "fmus").glob("*.fmu"))]
+    return [scenario_file, *map(Path, built.fmu_files.values()), *sorted(fmu_dir().glob("*.fmu"))]
 
 
 def lock_path(csv: Path) -> Path:
