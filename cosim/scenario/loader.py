@@ -369,7 +369,7 @@ def load_built(file: str | Path, overrides: tuple[Override, ...] = ()):
     text = read(file)
     scenario, doc = parse(text, file, overrides)
     built = check(scenario, doc)
-    return built.scenario, built, text
+    return getattr(built, "scenario", scenario), built, text  # a leg system's values with units converted
 
 
 def _load_ssp(file: Path):

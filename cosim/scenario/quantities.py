@@ -31,7 +31,8 @@ def pint_unit(modelica_unit: str) -> str:
 
 def magnitude(value: float | str, unit: str) -> float:
     """``value`` in ``unit`` (pint syntax): a number as it is, a string such as "50 V/mm"
-    converted; raises UnitMismatch (one line) if its dimension differs or it is no quantity."""
+    converted; raises UnitMismatch (one line, without the value: the caller names it) if its
+    dimension differs or it is no quantity."""
     if not isinstance(value, str):
         return value
     registry = _registry()
@@ -40,12 +41,12 @@ def magnitude(value: float | str, unit: str) -> float:
     try:
         quantity = registry.Quantity(value)
     except (pint.errors.PintError, ValueError, SyntaxError, TypeError, AttributeError) as error:
-        raise UnitMismatch(f"{value!r} is not a number with a unit ({' '.join(str(error).split())})") from None
+        raise UnitMismatch(f"not a number with a unit ({' '.join(str(error).split())})") from None
     try:
         number = float(quantity.magnitude if quantity.unitless else quantity.to(unit).magnitude)
     except pint.errors.DimensionalityError:
-        raise UnitMismatch(f"{value!r}: {quantity.units:~} is not a unit of {unit} "
+        raise UnitMismatch(f"in {quantity.units:~}, not in a unit of {unit} "
                            f"({quantity.dimensionality} is not {registry.Unit(unit).dimensionality})") from None
     if not math.isfinite(number):
-        raise UnitMismatch(f"{value!r} is not a finite number")
+        raise UnitMismatch("not a finite number")
     return number

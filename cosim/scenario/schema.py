@@ -9,10 +9,11 @@ values may also be strings with a unit ("50 V/mm", "48 V", `quantities`).
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Annotated, Literal
 
-from pydantic import AllowInfNan, BaseModel, BeforeValidator, ConfigDict, Field, Strict, StrictBool, StrictInt, field_validator
+from pydantic import AllowInfNan, BaseModel, BeforeValidator, PlainValidator, ConfigDict, Field, Strict, StrictBool, StrictInt, field_validator
 
 from cosim.leg import MUSCLES
 
@@ -68,6 +69,21 @@ MAX_STEPS = 10**8
 
 class _Model(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+def _fmu_value(value):
+    """An FMU parameter value: a finite number, or a string with a unit (converted, and its
+    dimension checked, when the system is built and the FMU's unit is known)."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError("input should be a finite number or a string with a unit")
+    if not math.isfinite(value):
+        raise ValueError("input should be a finite number")
+    return float(value)
+
+
+FmuValue = Annotated[float | str, PlainValidator(_fmu_value)]
 
 
 def _in(unit: str):
@@ -216,10 +232,10 @@ class Scenario(_Model):
         (0.0, 0.0, 0.0, 0.0), description="Pretension of pairs 1..4, N")
     gains: dict[MuscleName, Gains] = Field(
         default_factory=dict, description="Motor PD gains per muscle in V/mm, V.s/mm (default: paper's, by muscle number)")
-    motor: dict[str, Number | str] = Field(
+    motor: dict[str, FmuValue] = Field(
         default_factory=dict, description="MotorDrive FMU parameter overrides, name -> value in the FMU's unit "
                                           "(or a string with a unit, \"48 V\"; converted when the system is built)")
-    muscle: dict[str, Number | str] = Field(
+    muscle: dict[str, FmuValue] = Field(
         default_factory=dict, description="Muscle FMU parameter overrides, name -> value in the FMU's unit "
                                           "(or a string with a unit, \"3 kN/m\")")
     joint_drive: dict[str, float] = Field(

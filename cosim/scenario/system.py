@@ -531,7 +531,8 @@ def parameter_values(component: FmuComponent, overrides: dict, *key) -> dict[str
         try:
             value = values[name] = magnitude(given, pint_unit(params[name].unit))
         except UnitMismatch as error:
-            raise ModelError((*key, name), f"{error}; {component.path.stem}.{name} is in {params[name].unit}") from None
+            raise ModelError((*key, name), f"{given!r}: {error}; {component.path.stem}.{name} is in "
+                                           f"{params[name].unit}") from None
         low, high = declared[name].min, declared[name].max
         if (low is not None and value < float(low)) or (high is not None and value > float(high)):
             unit = f" {params[name].unit}" if params[name].unit not in ("", "1") else ""
