@@ -32,7 +32,7 @@ def test_values_with_units_equal_the_plain_numbers_in_the_keys_units(tmp_path):
 @pytest.mark.parametrize("text, location, message", [
     ('motor: {V_max: "48 A"}\n', "s.yaml:2: motor.V_max: ", "'48 A': in A, not in a unit of V"),
     ('gains: {e2: {Kp: "50 V/s", Kd: 1}}\n', "s.yaml:2: gains.e2.Kp: ", "'50 V/s': in V / s, not in a unit of V/mm"),
-    ('muscle: {K: "3000 N/parsec2"}\n', "s.yaml:2: muscle.K: ", "is not a number with a unit"),
+    ('muscle: {K: "3000 N/parsec2"}\n', "s.yaml:2: muscle.K: ", "not a number with a unit"),
 ])
 def test_a_value_in_the_wrong_unit_is_a_mistake_at_its_key(tmp_path, text, location, message):
     with pytest.raises(ScenarioError) as raised:
