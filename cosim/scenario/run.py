@@ -16,7 +16,8 @@ import time
 from pathlib import Path
 
 import cosim
-from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ProgressBar, Recorder
+from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, FmuComponent, ProgressBar, Recorder
+from cosim.engine.variables import Causality
 from cosim.errors import UserError
 
 from .loader import load_built
@@ -48,6 +49,22 @@ def versions() -> dict[str, str]:
             out[name] = "not installed"
     out["cosim"] = cosim.__version__
     return out
+
+
+def parameters_in_effect(scenario, built) -> dict:
+    """What the run used, for captions and reports: every MotorDrive and Muscle parameter
+    (the FMU's default under the scenario's override, in the FMU's unit) and each simulated
+    muscle's PD gains in the paper's units (V/mm, V.s/mm)."""
+    found = {}
+    for component in built.system.components:
+        if isinstance(component, FmuComponent):
+            for key, path, overrides in (("motor", built.models.drive, scenario.motor),
+                                         ("muscle", built.models.muscle, scenario.muscle)):
+                if component.path == path and key not in found:
+                    found[key] = {name: overrides.get(name, v.start) for name, v in component.variables.items()
+                                  if v.causality is Causality.PARAMETER and name not in ("Kp", "Kd")}
+    found["gains"] = {m: scenario.gains_of(m).model_dump() for m in scenario.used_muscles}
+    return found
 
 
 def default_output(scenario_name: str) -> Path:
@@ -88,6 +105,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
         "stop_time": sim.stop_time,
         "csv": str(csv),
         "components": [c.name for c in built.system.components],
+        "parameters": parameters_in_effect(scenario, built),
     }
     start = time.perf_counter()
     failure: BaseException | None = None

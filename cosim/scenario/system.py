@@ -299,9 +299,19 @@ class LegComponent(PythonComponent):
         self._buffer[-1] = sim.stance
         self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
 
+    def exit_initialization(self) -> None:
+        """The muscle forces are known now (initialisation passed them in): publish the
+        torques they deliver at the start time, which `_reset` could only write as 0."""
+        self._take_forces()
+        np.dot(self._forces, self._MT, out=self._tau_m)
+        self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
+
+    def _take_forces(self) -> None:
+        self._forces[:, self._used] = self.values.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+
     def step(self, time: float, step_size: float) -> None:
         v = self.values
-        self._forces[:, self._used] = v.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+        self._take_forces()
         self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
         self._publish(time + step_size)
 
