@@ -68,16 +68,36 @@ def _run_monolithic(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cosim.scenario.run import run_file, sidecar_path
+    from cosim.scenario.run import RunFailed, run_file, sidecar_path
 
     if args.monolithic:
         return _run_monolithic(args)
-    meta = run_file(args.scenario, args.output, progress=False if args.quiet else None,
-                    parallel=not args.one_thread)
+    try:
+        meta = run_file(args.scenario, args.output, progress=False if args.quiet else None,
+                        parallel=not args.one_thread)
+    except RunFailed:
+        if args.report:  # the report of a failed run is the one most worth reading
+            _write_report(args.output or _default_csv(args.scenario))
+        raise
     print(f"{meta['csv']}  ({meta['status']}, {meta['end_time']:g} s simulated in "
           f"{meta['wall_time_s']:.2f} s wall, real-time factor {meta['real_time_factor']:.2f})")
     print(f"{sidecar_path(Path(meta['csv']))}")
+    if args.report:
+        _write_report(Path(meta["csv"]))
     return 0
+
+
+def _default_csv(scenario_file: Path) -> Path:
+    from cosim.scenario.loader import load_built
+    from cosim.scenario.run import default_output
+
+    return default_output(load_built(scenario_file)[0].name)
+
+
+def _write_report(csv: Path, output: Path | None = None) -> None:
+    from cosim.report.html import write
+
+    print(f"{write(csv, output)}  (report)")
 
 
 def _convergence(args: argparse.Namespace) -> int:
@@ -119,18 +139,53 @@ def _validate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plot(args: argparse.Namespace) -> int:
-    from cosim.scenario.plots import plot_results
+class OptionError(UserError):
+    """A command-line option value that does not fit (exit code 2, like argparse's own)."""
 
-    for path in plot_results(args.results, args.output):
+    exit_code = 2
+
+
+def _list_option(text: str, option: str, allowed: tuple[str, ...] | None = None) -> list[str]:
+    items = [item.strip() for item in text.split(",") if item.strip()]
+    if not items:
+        raise OptionError(f"{option} takes a comma-separated list, got {text!r}")
+    bad = [item for item in items if allowed is not None and item not in allowed]
+    if bad:
+        raise OptionError(f"{option}: {', '.join(bad)} is not one of {', '.join(allowed)}")
+    return items
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from cosim.report import style, write_figures
+
+    formats = _list_option(args.format, "--format", style.FORMATS)
+    names = _list_option(args.signals, "--signals") if args.signals is not None else None
+    if args.dpi <= 0:
+        raise OptionError(f"--dpi must be positive, got {args.dpi}")
+    for path in write_figures(args.results, args.output, formats, args.dpi, names):
         print(path)
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    _write_report(args.results, args.output)
+    return 0
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from cosim.report.animation import write
+
+    path, frames = write(args.results, args.output, fps=args.fps, dpi=args.dpi)
+    print(f"{path}  ({frames} frames at {args.fps:g} fps)")
+    return 0
+
+
 def _references(args: argparse.Namespace) -> int:
+    from cosim.report import write_figures
     from cosim.scenario.references import regenerate
 
     for csv in regenerate(args.scenarios, args.results):
+        write_figures(csv, args.results / f"{csv.stem}_plots")
         print(csv)
     return 0
 
@@ -171,6 +226,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--one-thread", action="store_true",
                      help="step the FMUs on the calling thread only (no worker thread: for a machine whose "
                           "other cores are busy; the results are bit-identical)")
+    run.add_argument("--report", action="store_true",
+                     help="also write the HTML report <csv stem>.html next to the CSV (a failed run's too)")
     run.set_defaults(handler=_run)
 
     convergence = commands.add_parser("convergence", help="co-simulation error against the monolithic reference, per step and algorithm")
@@ -188,11 +245,27 @@ def _parser() -> argparse.ArgumentParser:
     validate.add_argument("scenario", type=Path, help="scenario YAML file")
     validate.set_defaults(handler=_validate)
 
-    plot = commands.add_parser("plot", help="PNG figures (paper figs. 5-10, hip path, stick figure) of a results CSV")
+    plot = commands.add_parser("plot", help="figures of a results CSV (paper figs. 5-10, muscles, drives, hip path, gait)")
     plot.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
     plot.add_argument("-o", "--output", type=Path, default=None,
-                      help="folder for the PNGs (default: <results stem>_plots next to the CSV)")
+                      help="folder for the figures (default: <results stem>_plots next to the CSV)")
+    plot.add_argument("--format", default="png", help="comma-separated formats among png,pdf,svg (default: png)")
+    plot.add_argument("--dpi", type=int, default=200, help="resolution of PNG figures (default: 200)")
+    plot.add_argument("--signals", default=None, metavar="A,B,...",
+                      help="one figure of these columns against time instead (any results CSV)")
     plot.set_defaults(handler=_plot)
+
+    report = commands.add_parser("report", help="one self-contained HTML report of a run (figures, gait animation, health)")
+    report.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
+    report.add_argument("-o", "--output", type=Path, default=None, help="HTML file (default: <results stem>.html next to the CSV)")
+    report.set_defaults(handler=_report)
+
+    animate = commands.add_parser("animate", help="the gait as a GIF or MP4 (one frame per 1/fps s of simulated time)")
+    animate.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
+    animate.add_argument("-o", "--output", type=Path, required=True, help="gait.gif or gait.mp4")
+    animate.add_argument("--fps", type=float, default=25.0, help="frames per simulated second, played in real time (default 25)")
+    animate.add_argument("--dpi", type=int, default=100, help="pixels per inch of the 6.4 in wide frames (default 100)")
+    animate.set_defaults(handler=_animate)
 
     comparison = commands.add_parser("compare", help="compare a result CSV with a reference CSV inside tolerance bands")
     comparison.add_argument("results", type=Path)

@@ -1,15 +1,15 @@
 """Reference results of the shipped scenarios, regenerated only on purpose (`cosim references`).
 
 For every `scenarios/*.yaml`: `results/<name>.csv`, its sidecar `results/<name>.csv.json`
-(scenario hash, versions, wall time) and the figures in `results/<name>_plots/`. CI runs
-each scenario again and checks it against these files with `cosim compare`.
+(scenario hash, versions, wall time); `cosim references` adds the figures in
+`results/<name>_plots/` (cosim.report). CI runs each scenario again and checks it against
+these files with `cosim compare`.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from .plots import plot_results
 from .run import run_file
 
 
@@ -23,6 +23,5 @@ def regenerate(scenarios: Path, results: Path) -> list[Path]:
     for scenario in shipped_scenarios(scenarios):
         csv = Path(results) / f"{scenario.stem}.csv"
         run_file(scenario, csv, progress=False)
-        plot_results(csv, Path(results) / f"{scenario.stem}_plots")
         written.append(csv)
     return written
