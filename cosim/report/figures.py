@@ -55,7 +55,7 @@ def _num(value: float | None, unit: str = "") -> str:
     return "FMU default" if value is None else f"{value:g}{(' ' + unit) if unit else ''}"
 
 
-def run_sentence(r: Results) -> str:
+def run_sentence(r: Results, events: bool = True) -> str:
     """What the run is, for every caption: scenario, step, algorithm, pushes."""
     s = r.scenario
     parts = [f"Scenario '{r.name}'"]
@@ -68,7 +68,7 @@ def run_sentence(r: Results) -> str:
             parts.append(f"push ({p.force[0]:g}, {p.force[1]:g}) N on the hip from {p.start:g} s{until}"
                          f"{' (compensated)' if p.compensated else ''}")
     text = "; ".join(parts) + "."
-    if r.push_times:
+    if events and r.push_times:
         text += " Dotted lines: push on/off."
     if r.note:
         text += f" The {r.note}."
@@ -161,7 +161,7 @@ def motor_tracking(r: Results) -> list[Drawn]:
                 ax.set_ylabel("cable take-up [mm]")
                 ax.set_xlabel("time [s]")
                 style.mark_events(ax, r.push_times)
-                ax.legend(loc="best")
+            axes[0, 0].legend(loc="best")
             gains = "; ".join(f"{m}: Kp = {kp:g} V/mm, Kd = {kd:g} V.s/mm"
                               for m, (kp, kd) in ((m, r.gains(m)) for m in muscles))
             number = PAPER_MOTOR_FIGURE.get(pair)
@@ -209,7 +209,8 @@ def muscle_forces(r: Results) -> list[Drawn]:
                     ax.set_title(f"{side}{m}")
                     ax.set_ylabel("force [N]")
                     style.mark_events(ax, r.push_times)
-                    ax.legend(loc="best")
+                    if i == j == 0:
+                        ax.legend(loc="best")
             for ax in axes[-1]:
                 ax.set_xlabel("time [s]")
             drawn.append(Drawn(f"muscle_forces_{group}{_suffix(side)}", fig,
@@ -240,7 +241,7 @@ def motor_electrical(r: Results) -> list[Drawn]:
                     V = r.get(f"drive_{side}{m}.V")
                     ax.plot(r.time, V, label="applied V", **style.ACTUAL)
                     if r.has(f"drive_{side}{m}.V_demand"):
-                        limit = 1.5 * max(1.0, float(np.abs(V).max()))
+                        limit = 1.5 * max(1.0, float(np.nanmax(np.abs(V), initial=0.0)))
                         ax.plot(r.time, np.clip(r.get(f"drive_{side}{m}.V_demand"), -limit, limit),
                                 label="demanded (clipped view)", **style.REFERENCE)
                     ax.set_ylabel("voltage [V]")
@@ -252,7 +253,8 @@ def motor_electrical(r: Results) -> list[Drawn]:
                         current.plot(r.time, r.get(f"drive_{side}{m}.i"), label="current", color="tab:red", lw=0.8)
                         current.set_ylabel("current [A]", color="tab:red")
                         current.spines["right"].set_visible(True)
-                    ax.legend(loc="upper left")
+                    if i == j == 0:
+                        ax.legend(loc="upper left")
             for ax in axes[-1]:
                 ax.set_xlabel("time [s]")
             drawn.append(Drawn(f"motor_electrical_{group}{_suffix(side)}", fig,
@@ -315,10 +317,10 @@ def gait_snapshots(r: Results, snapshots: int = 9) -> list[Drawn]:
     ax.set_ylabel("z [m]")
     fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, label="time [s]", shrink=0.9)
     if len(g.legs) > 1:
-        ax.legend(loc="upper left")
+        fig.legend(loc="outside upper center", ncol=len(g.legs))
     times = ", ".join(f"{t:.2f}" for t in g.time)
     return [Drawn("gait_snapshots", fig, f"Stick figure (trunk drawn upright, hip, knee, ankle, flat foot) at "
-                  f"t = {times} s, coloured by time; ground at z = 0. " + run_sentence(r))]
+                  f"t = {times} s, coloured by time; ground at z = 0. " + run_sentence(r, events=False))]
 
 
 PAPER_FIGURES = (joint_torques, muscle_torques, motor_tracking)

@@ -83,10 +83,10 @@ class Gait:
     def bounds(self) -> tuple[float, float, float, float]:
         """x_min, x_max, z_min, z_max over every frame (m), the ground and the arrows included."""
         points = np.concatenate([p.reshape(-1, 2) for p in self.legs.values()])
-        x0, x1 = float(points[:, 0].min()), float(points[:, 0].max())
-        z1 = float(points[:, 1].max())
+        x0, x1 = float(np.nanmin(points[:, 0])), float(np.nanmax(points[:, 0]))
+        z1 = float(np.nanmax(points[:, 1]))
         margin = 0.05 + (ARROW if self.push is not None else 0.0)
-        return x0 - margin, x1 + margin, min(-0.03, float(points[:, 1].min()) - 0.02), z1 + 0.03
+        return x0 - margin, x1 + margin, min(-0.03, float(np.nanmin(points[:, 1])) - 0.02), z1 + 0.03
 
 
 def _point(results: Results, side: str, name: str, rows) -> np.ndarray | None:
@@ -139,10 +139,10 @@ def read(results: Results, rows: np.ndarray | None = None) -> Gait | None:
         push = np.stack([results.get("leg.F_ext_x")[rows], results.get("leg.F_ext_z")[rows]], axis=1)
         if not np.any(push):
             push = None
-    peak = max((float(results.get(f"muscle_{m.name}.f").max()) for m in muscles), default=0.0)
+    peak = max((float(np.nanmax(results.get(f"muscle_{m.name}.f"), initial=0.0)) for m in muscles), default=0.0)
     return Gait(results.time[rows], legs, muscles, push, max(peak, 1e-9))
 
 
 def arrow_scale(gait: Gait) -> float:
     """m per N of the push arrows."""
-    return ARROW / max(float(np.abs(gait.push).max()), 1e-9) if gait.push is not None else 0.0
+    return ARROW / max(float(np.nanmax(np.abs(gait.push), initial=0.0)), 1e-9) if gait.push is not None else 0.0

@@ -75,6 +75,7 @@ PLAYER = r"""
   const n = data.time.length;
   slider.max = n - 1;
   function line(points, colour, width, dash) {
+    if (points.some(p => p[0] === null || p[1] === null)) return;
     ctx.beginPath(); ctx.strokeStyle = colour; ctx.lineWidth = width; ctx.setLineDash(dash || []);
     points.forEach((p, i) => i ? ctx.lineTo(X(p[0]), Z(p[1])) : ctx.moveTo(X(p[0]), Z(p[1])));
     ctx.stroke(); ctx.setLineDash([]);
@@ -92,13 +93,13 @@ PLAYER = r"""
     });
     data.muscles.forEach(m => {
       const e = m.ends.slice(k * 4, k * 4 + 4), slack = m.slack[k];
-      const c = slack ? "#999" : data.palette[Math.min(data.palette.length - 1,
+      const c = (slack || m.force[k] === null) ? "#999" : data.palette[Math.min(data.palette.length - 1,
         Math.floor(data.palette.length * Math.max(m.force[k], 0) / data.peak_force))];
       line([[e[0], e[1]], [e[2], e[3]]], c, 3, slack ? [4, 3] : null);
     });
     if (data.push) {
       const fx = data.push[2 * k], fz = data.push[2 * k + 1];
-      if (fx || fz) {
+      if ((fx || fz) && fx !== null && fz !== null) {
         const hip = [data.legs[0].points[k * 12 + 2], data.legs[0].points[k * 12 + 3]];
         const tail = [hip[0] - data.arrow_scale * fx, hip[1] - data.arrow_scale * fz];
         line([tail, hip], "#d62728", 3);
@@ -187,7 +188,7 @@ def health_section(r: Results) -> str:
     parts, warnings = [], []
     if status != "completed":
         warnings.append(f"run status: {status}")
-    if r.note:
+    if r.note and status == "completed":  # the CSV's own end note, when the sidecar does not say it
         warnings.append(r.note)
     if isinstance(health, dict):
         found = health.get("warnings") or []
@@ -225,7 +226,8 @@ def _gait_data(r: Results) -> dict | None:
     frame_times = r.time[0] + np.arange(len(rows)) / FPS
 
     def flat(a: np.ndarray, digits: int = 4) -> list:
-        return np.round(a.astype(float), digits).ravel().tolist()
+        """Rounded values, NaN and inf as null (JSON has no NaN; the player skips them)."""
+        return [v if math.isfinite(v) else None for v in np.round(a.astype(float), digits).ravel().tolist()]
 
     return {
         "fps": FPS,
@@ -283,8 +285,8 @@ def metrics_section(r: Results) -> str:
         for m in r.muscles(side):
             tag = f"{side}{m}"
             cells = [tag, *(f"{g:g}" for g in r.gains(m))]
-            for column, fn in ((f"muscle_{tag}.f", np.max), (f"drive_{tag}.V", lambda a: np.max(np.abs(a))),
-                               (f"drive_{tag}.i", lambda a: np.max(np.abs(a)))):
+            for column, fn in ((f"muscle_{tag}.f", np.nanmax), (f"drive_{tag}.V", lambda a: np.nanmax(np.abs(a))),
+                               (f"drive_{tag}.i", lambda a: np.nanmax(np.abs(a)))):
                 cells.append(_number(float(fn(r.table[column].to_numpy()))) if column in r.table else "n/a")
             slack = f"muscle_{tag}.slack"
             if slack in r.table and len(r.time) > 1:

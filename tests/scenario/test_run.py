@@ -134,14 +134,6 @@ def test_failing_fmu_keeps_partial_csv(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_plot(results, tmp_path):
-    assert main(["plot", str(results["stance_push"]), "-o", str(tmp_path / "p")]) == 0
-    made = sorted(p.name for p in (tmp_path / "p").glob("*.png"))
-    assert made == sorted(["joint_torques.png", "muscle_torques.png", "muscle_forces.png", "motor_tracking.png",
-                           "motor_electrical.png", "hip_path.png", "stick_figure.png"])
-
-
-@pytest.mark.slow
 def test_walking_and_co_contraction_run(tmp_path):
     for name in ("walking_push", "co_contraction"):
         csv = tmp_path / f"{name}.csv"

@@ -1,0 +1,70 @@
+"""Real short runs of the shipped models for the report tests (FMUs built on demand)."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from cosim.cli import main
+
+STANCE_PUSH = """name: short_push
+leg: stance
+muscle: {K: 30000}
+motor: {V_max: 48}
+gains: {e2: {Kp: 40, Kd: 0.8}}
+external_forces:
+  - {force: [100.0, 0.0], at: hip, start: 0.1}
+simulation: {step: 0.001, stop_time: 0.2}
+"""
+
+WALKING = """name: short_walk
+leg: walking
+gait: {n_steps: 2, step_period: 0.25}
+simulation: {step: 0.001, stop_time: 0.4, record_every: 2}
+"""
+
+FAILING = """name: failing
+external_forces:
+  - {force: [.nan, 0.0], start: 0.05, compensated: false}
+simulation: {stop_time: 0.2}
+"""
+
+HEALTH = {
+    "summary": ["lowest point of any body: -0.021 m (ankle, t = 0.05 s)", "initialisation settled: no"],
+    "warnings": ["leg below the ground: ankle at -0.021 m at t = 0.05 s",
+                 {"reason": "drive saturated", "time_s": 0.04}],
+    "peak_current_A": 12.5,
+}
+"""A run-health record in the sidecar, as the health checks write them (summary lines, warnings)."""
+
+
+def _run(folder: Path, name: str, text: str, code: int = 0) -> Path:
+    scenario = folder / f"{name}.yaml"
+    scenario.write_text(text)
+    csv = folder / f"{name}.csv"
+    assert main(["run", str(scenario), "-o", str(csv), "-q"]) == code
+    return csv
+
+
+@pytest.fixture(scope="session")
+def stance_run(tmp_path_factory) -> Path:
+    """A 0.2 s stance run with a 100 N push at 0.1 s (K 30000 N/m, 48 V, e2 gains 40/0.8)."""
+    return _run(tmp_path_factory.mktemp("stance"), "short_push", STANCE_PUSH)
+
+
+@pytest.fixture(scope="session")
+def walking_run(tmp_path_factory) -> Path:
+    """Two legs walking two steps of 0.25 s, recorded every second step."""
+    return _run(tmp_path_factory.mktemp("walking"), "short_walk", WALKING)
+
+
+@pytest.fixture(scope="session")
+def failed_run(tmp_path_factory) -> Path:
+    """A run that ends early (a NaN push makes a drive's Newton iteration fail at 0.051 s),
+    its sidecar given a run-health record with warnings."""
+    csv = _run(tmp_path_factory.mktemp("failed"), "failing", FAILING, code=1)
+    sidecar = csv.with_name(csv.name + ".json")
+    meta = json.loads(sidecar.read_text())
+    meta["health"] = HEALTH
+    sidecar.write_text(json.dumps(meta))
+    return csv

@@ -1,0 +1,143 @@
+"""Publication figures: every format, captions with the run's values, readable layouts."""
+
+import itertools
+import re
+import xml.etree.ElementTree as ElementTree
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.text import Text
+from PIL import Image
+
+from cosim.cli import main
+from cosim.leg import moment_arms
+from cosim.report import figures, style
+from cosim.report.results import read
+
+STANCE_FIGURES = ["fig05_joint_torques", "fig07_muscle_torques", "fig08_motor_pair2", "fig09_motor_pair4",
+                  "fig10_motor_pair5", "muscle_forces_mono", "muscle_forces_bi", "motor_electrical_mono",
+                  "motor_electrical_bi", "hip_path", "gait_snapshots"]
+"""Paper figs. 5, 7 (a push), 8-10 (muscles 2, 4, 5: the stance muscles e2, f2, e4, f4, e5) and
+the run's own figures."""
+
+
+def _check_png(path):
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with Image.open(path) as image:
+        image.verify()
+
+
+def _check_pdf(path):
+    data = path.read_bytes()
+    assert data.startswith(b"%PDF-") and data.rstrip().endswith(b"%%EOF")
+    assert len(re.findall(rb"/Type\s*/Page\b", data)) == 1
+
+
+def _check_svg(path):
+    root = ElementTree.parse(path).getroot()
+    assert root.tag == "{http://www.w3.org/2000/svg}svg"
+    assert root.findall(".//{http://www.w3.org/2000/svg}path")
+
+
+@pytest.mark.slow
+def test_every_figure_in_png_pdf_and_svg(stance_run, tmp_path):
+    out = tmp_path / "figs"
+    assert main(["plot", str(stance_run), "-o", str(out), "--format", "png,pdf,svg", "--dpi", "100"]) == 0
+    for name in STANCE_FIGURES:
+        _check_png(out / f"{name}.png")
+        _check_pdf(out / f"{name}.pdf")
+        _check_svg(out / f"{name}.svg")
+    assert sorted(p.stem for p in out.glob("*.png")) == sorted(STANCE_FIGURES)
+    captions = (out / "captions.md").read_text()
+    assert all(f"`{name}`" in captions for name in STANCE_FIGURES)
+    # --dpi scales the pixels: the same figure at 200 dpi has twice the width (within the tight bbox rounding)
+    assert main(["plot", str(stance_run), "-o", str(tmp_path / "hi"), "--dpi", "200"]) == 0
+    low, high = (Image.open(folder / "hip_path.png").size for folder in (out, tmp_path / "hi"))
+    assert abs(high[0] / low[0] - 2.0) < 0.02
+
+
+@pytest.mark.slow
+def test_captions_carry_the_scenarios_values(stance_run):
+    drawn = {d.name: d for d in figures.draw_all(read(stance_run))}
+    plt.close("all")
+    # e2's gains from the scenario (40/0.8), f2's the paper's (50/1); K and V_max from the scenario
+    pair2 = drawn["fig08_motor_pair2"].caption
+    assert "e2: Kp = 40 V/mm, Kd = 0.8 V.s/mm" in pair2 and "f2: Kp = 50 V/mm, Kd = 1 V.s/mm" in pair2
+    assert "K = 30000 N/m, V_max = 48 V" in pair2
+    assert "e4: Kp = 5 V/mm, Kd = 0.1 V.s/mm" in drawn["fig09_motor_pair4"].caption
+    assert "e5: Kp = 60 V/mm, Kd = 1 V.s/mm" in drawn["fig10_motor_pair5"].caption
+    assert "push (100, 0) N on the hip from 0.1 s" in drawn["fig05_joint_torques"].caption
+    assert "moment arm r = 0.03 m" in drawn["fig07_muscle_torques"].caption
+
+
+def _drawn_texts(fig):
+    """(text, window extent) of every non-empty text matplotlib draws: titles, axis labels,
+    tick labels inside the view, legends, figure texts (the caption)."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    texts = list(fig.texts) + [t for legend in fig.legends for t in legend.get_texts()]
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        texts += [ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label]
+        for axis in (ax.xaxis, ax.yaxis):
+            low, high = sorted(axis.get_view_interval())
+            span = high - low
+            for tick in axis.get_major_ticks():
+                if low - 1e-9 * span <= tick.get_loc() <= high + 1e-9 * span:
+                    texts += [tick.label1, tick.label2]
+        if ax.get_legend() is not None:
+            texts += ax.get_legend().get_texts()
+    return [(t, t.get_window_extent(renderer)) for t in texts if t.get_visible() and t.get_text().strip()]
+
+
+def _check_readable(d):
+    for ax in d.fig.axes:
+        if ax.get_visible() and ax.get_xlabel() == "time [s]":
+            labels = [t for t in ax.get_xticklabels() if t.get_visible() and t.get_text()]
+            assert len(labels) >= 2, f"{d.name}: a panel lost its x tick labels"
+    boxes = _drawn_texts(d.fig)
+    for (t1, b1), (t2, b2) in itertools.combinations(boxes, 2):
+        assert not b1.overlaps(b2), f"{d.name}: '{t1.get_text()}' overlaps '{t2.get_text()}'"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("run", ["stance_run", "walking_run"])
+def test_no_lost_tick_labels_and_no_overlapping_text(run, request):
+    r = read(request.getfixturevalue(run))
+    with style.applied():
+        count = 0
+        for count, d in enumerate(figures.draw_all(r), start=1):
+            _check_readable(d)
+            plt.close(d.fig)
+        assert count > 10
+
+
+@pytest.mark.slow
+def test_walking_figures_are_grouped_per_leg_and_muscle_group(walking_run):
+    panels = {}
+    for d in figures.draw_all(read(walking_run), captions=False):
+        panels[d.name] = len([ax for ax in d.fig.axes if ax.get_visible()])
+        plt.close(d.fig)
+    for side in ("left", "right"):
+        for group, count in (("mono", 6), ("bi", 3)):  # pairs 1, 2, 4 (e, f) and 3 (e, f), 5 (e)
+            assert panels[f"muscle_forces_{group}_{side}"] == count
+        assert f"fig05_joint_torques_{side}" in panels and f"motor_pair1_{side}" in panels
+    assert max(panels.values()) <= 12  # twin current axes included
+
+
+@pytest.mark.slow
+def test_first_row_records_the_torque_the_muscles_deliver(stance_run):
+    """No start-up spike: at t = 0 the delivered joint torques are M f of the recorded forces."""
+    r = read(stance_run)
+    row = r.table.iloc[0]
+    M = moment_arms(0.03)
+    muscles = ("e2", "f2", "e4", "f4", "e5")
+    f = np.zeros(9)
+    for m in muscles:
+        f[["e1", "f1", "e2", "f2", "e3", "f3", "e4", "f4", "e5"].index(m)] = row[f"muscle_{m}.f"]
+    tau = M @ f
+    for k, joint in enumerate(("hip", "knee", "ankle")):
+        assert row[f"leg.tau_{joint}_muscles"] == pytest.approx(tau[k], abs=1e-12)
+    assert abs(row["leg.tau_knee_muscles"]) > 0.1  # the paper's stance leg needs a knee torque at rest
