@@ -46,7 +46,7 @@ td.num{text-align:right;font-variant-numeric:tabular-nums}
 .status{display:inline-block;padding:.2em .7em;border-radius:4px;font-weight:600}
 .ok{background:#e3f4e3;color:#14591b}.bad{background:#fde2e1;color:#8a1410}
 .health{border:2px solid #7a9;background:#f3faf5;padding:.6em 1em;border-radius:6px}
-.health.warn{border-color:#c0241b;background:#fff1f0}
+.health.warn{border-color:#c0241b;background:#fff1f0}.health.none{border-color:#bbb;background:#f6f6f6}
 .health .warnings li{color:#8a1410;font-weight:600}
 .warning-banner{background:#c0241b;color:#fff;padding:.5em 1em;border-radius:6px;font-weight:600;margin:.6em 0}
 figure{margin:1.2em 0}figure img{width:100%;max-width:1000px;height:auto;border:1px solid #eee}
@@ -214,7 +214,8 @@ def health_section(r: Results) -> str:
         head = (f"<p class='warning-banner' id='health-warnings-banner'>{len(warnings)} warning"
                 f"{'s' if len(warnings) > 1 else ''}</p><ul class='warnings'>"
                 + "".join(f"<li class='warning'>{_e(w)}</li>" for w in warnings) + "</ul>")
-    return (f"<section id='health' class='health{' warn' if warnings else ''}'><h2>Run health</h2>"
+    kind = " warn" if warnings else (" none" if health is None else "")
+    return (f"<section id='health' class='health{kind}'><h2>Run health</h2>"
             f"{head}{''.join(parts)}</section>")
 
 

@@ -1,8 +1,10 @@
 """Run a scenario: CSV of the recorded outputs plus a JSON sidecar describing the run.
 
 The sidecar ``<csv>.json`` holds the validated scenario, the SHA-256 of the scenario file,
-tool and dependency versions, the algorithm, step, units per column, wall time, real-time
-factor (simulated s per wall-clock s) and ``status``: "completed" or "ended early: ...".
+tool and dependency versions, the algorithm, step, units per column, the parameters in
+effect (``parameters``: every MotorDrive and Muscle FMU parameter, each muscle's gains), wall
+time, real-time factor (simulated s per wall-clock s) and ``status``: "completed" or
+"ended early: ...".
 It is written whether the run completes or not; the partial CSV stays.
 """
 
