@@ -42,7 +42,7 @@ color:#1b1b1b;line-height:1.4}
 h1{margin:.6em 0 .1em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
 nav a{margin-right:1em}table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
 td,th{border:1px solid #ddd;padding:.2em .5em;text-align:left;vertical-align:top}th{background:#f4f4f4}
-td.num{text-align:right;font-variant-numeric:tabular-nums}
+td.num{text-align:right;font-variant-numeric:tabular-nums}tr.bad td,tr.bad th{background:#fde2e1;color:#8a1410;font-weight:600}
 .status{display:inline-block;padding:.2em .7em;border-radius:4px;font-weight:600}
 .ok{background:#e3f4e3;color:#14591b}.bad{background:#fde2e1;color:#8a1410}
 .health{border:2px solid #7a9;background:#f3faf5;padding:.6em 1em;border-radius:6px}
@@ -162,8 +162,23 @@ def _number(value) -> str:
     return f"{value:.6g}"
 
 
+BAD_ROW = " class='bad'"
+
+
+def _is_record(value) -> bool:
+    return isinstance(value, dict) and all(not isinstance(v, (dict, list)) for v in value.values())
+
+
 def _generic(value) -> str:
-    """Any JSON value as HTML: dicts as key/value tables, lists as lists."""
+    """Any JSON value as HTML: dicts as key/value tables (a dict of flat records as one table,
+    a record with ``ok: false`` highlighted), lists as lists."""
+    if isinstance(value, dict) and len(value) > 1 and all(_is_record(v) for v in value.values()):
+        columns = list(dict.fromkeys(k for record in value.values() for k in record))
+        head = "<tr><th></th>" + "".join(f"<th>{_e(c)}</th>" for c in columns) + "</tr>"
+        rows = "".join(f"<tr{BAD_ROW if record.get('ok') is False else ''}><th>{_e(key)}</th>"
+                       + "".join(f"<td>{_number(record.get(c, ''))}</td>" for c in columns) + "</tr>"
+                       for key, record in value.items())
+        return f"<table>{head}{rows}</table>"
     if isinstance(value, dict):
         rows = "".join(f"<tr><th>{_e(k)}</th><td>{_generic(v)}</td></tr>" for k, v in value.items())
         return f"<table>{rows}</table>"

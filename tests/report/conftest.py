@@ -30,19 +30,22 @@ simulation: {stop_time: 0.2}
 """
 
 HEALTH = {
-    "summary": ["lowest point of any body: -0.021 m (ankle, t = 0.05 s)", "initialisation settled: no"],
-    "warnings": ["leg below the ground: ankle at -0.021 m at t = 0.05 s",
+    "warnings": ["leg below the ground: lowest_point_m -0.021 m (leg.ankle_z at t = 0.05 s), limit >= 0 m",
                  {"reason": "drive saturated", "time_s": 0.04}],
-    "peak_current_A": 12.5,
+    "summary": ["lowest point of any body: -0.021 m (ankle, t = 0.05 s)"],
+    "initialization": {"settled": False, "passes": 50, "algebraic_loops": []},
+    "checks": {"lowest_point_m": {"value": -0.021, "unit": "m", "limit": 0.0, "ok": False, "variable": "leg.ankle_z",
+                                  "time": 0.05},
+               "peak_current_A": {"value": 12.5, "unit": "A", "limit": 30.0, "ok": True, "variable": "drive_e2.i"}},
 }
 """A run-health record in the sidecar, as the health checks write them (summary lines, warnings)."""
 
 
-def _run(folder: Path, name: str, text: str, code: int = 0) -> Path:
+def _run(folder: Path, name: str, text: str, code: int = 0, options=()) -> Path:
     scenario = folder / f"{name}.yaml"
     scenario.write_text(text)
     csv = folder / f"{name}.csv"
-    assert main(["run", str(scenario), "-o", str(csv), "-q"]) == code
+    assert main(["run", str(scenario), "-o", str(csv), "-q", *options]) == code
     return csv
 
 
@@ -62,7 +65,8 @@ def walking_run(tmp_path_factory) -> Path:
 def failed_run(tmp_path_factory) -> Path:
     """A run that ends early (a NaN push makes a drive's Newton iteration fail at 0.051 s),
     its sidecar given a run-health record with warnings."""
-    csv = _run(tmp_path_factory.mktemp("failed"), "failing", FAILING, code=1)
+    csv = _run(tmp_path_factory.mktemp("failed"), "failing", FAILING, code=1, options=["--report"])
+    assert "ended early" in csv.with_suffix(".html").read_text()  # run --report: a failed run's report too
     sidecar = csv.with_name(csv.name + ".json")
     meta = json.loads(sidecar.read_text())
     meta["health"] = HEALTH

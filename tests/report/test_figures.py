@@ -52,9 +52,12 @@ def test_every_figure_in_png_pdf_and_svg(stance_run, tmp_path):
     captions = (out / "captions.md").read_text()
     assert all(f"`{name}`" in captions for name in STANCE_FIGURES)
     # --dpi scales the pixels: the same figure at 200 dpi has twice the width (within the tight bbox rounding)
-    assert main(["plot", str(stance_run), "-o", str(tmp_path / "hi"), "--dpi", "200"]) == 0
-    low, high = (Image.open(folder / "hip_path.png").size for folder in (out, tmp_path / "hi"))
-    assert abs(high[0] / low[0] - 2.0) < 0.02
+    sizes = []
+    for dpi in (100, 200):
+        folder = tmp_path / f"dpi{dpi}"
+        assert main(["plot", str(stance_run), "--signals", "leg.q_knee", "-o", str(folder), "--dpi", str(dpi)]) == 0
+        sizes.append(Image.open(folder / "signals.png").size[0])
+    assert abs(sizes[1] / sizes[0] - 2.0) < 0.02
 
 
 @pytest.mark.slow

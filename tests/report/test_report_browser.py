@@ -12,6 +12,7 @@ from cosim.report.gait import frame_count
 from cosim.report.html import FPS
 
 from .browser import render
+from .test_figures import STANCE_FIGURES
 
 
 class Elements(HTMLParser):
@@ -52,13 +53,6 @@ def _report(csv, tmp_path):
     return page
 
 
-def _figure_count(csv, tmp_path) -> int:
-    """How many figures `cosim plot` draws from the same CSV (one PNG each)."""
-    folder = tmp_path / "plots"
-    assert main(["plot", str(csv), "-o", str(folder)]) == 0
-    return len(list(folder.glob("*.png")))
-
-
 def _visible_pixels(path, box=None) -> np.ndarray:
     image = Image.open(path).convert("RGB")
     return np.asarray(image.crop(box) if box else image).reshape(-1, 3).astype(int)
@@ -74,7 +68,9 @@ def test_report_of_a_run_renders_figures_and_animation(stance_run, tmp_path):
     dom = Elements(shown.dom)
     assert dom.all("body")[0].get("data-report") == "ready", dom.text("report-status")
     images = [a for a in dom.all("img") if a.get("src", "").startswith("data:image/svg+xml;base64,")]
-    assert len(images) == _figure_count(stance_run, tmp_path) + 1  # + the signals no figure shows
+    assert len(images) == len(STANCE_FIGURES) + 1  # + the signals no figure shows
+    for name in STANCE_FIGURES:
+        assert dom.all("figure", id=f"fig-{name}"), name
     frames = frame_count(0.0, 0.2, FPS)
     assert frames == 11
     assert len(dom.all("canvas", id="gait-canvas")) == 1
@@ -96,11 +92,13 @@ def test_report_of_a_failed_run_shows_its_warnings(failed_run, tmp_path):
     dom = Elements(shown.dom)
     assert dom.all("body")[0].get("data-report") == "ready", dom.text("report-status")
     warnings = dom.text("warnings")
-    assert "leg below the ground: ankle at -0.021 m at t = 0.05 s" in warnings
+    assert "leg below the ground: lowest_point_m -0.021 m (leg.ankle_z at t = 0.05 s), limit >= 0 m" in warnings
     assert "reason: drive saturated; time_s: 0.04" in warnings
     assert "run status: ended early: ComponentError" in warnings
     assert "3 warnings" in dom.text("health-warnings-banner")
     assert "lowest point of any body" in dom.text("summary") and "12.5" in dom.text("health")
+    failed_checks = re.findall(r'<tr class="bad"><th>([^<]*)</th>', shown.dom)
+    assert failed_checks == ["lowest_point_m"]  # the failed check's row is highlighted, the passed one not
     # the warning banner is on the first screen, in its red
     red = np.abs(_visible_pixels(shown.screenshot, (0, 0, 1200, 900)) - [192, 36, 27]).sum(axis=1) < 20
     assert red.sum() > 2000
