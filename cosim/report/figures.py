@@ -8,6 +8,7 @@ File names (one figure each; walking runs get one per leg, suffix ``_left`` / ``
   fig08_motor_pair2         cable reference, cable position and joint side of muscles e2, f2
   fig09_motor_pair4         the same for e4, f4; fig10_motor_pair5 for e5
   motor_pair1, motor_pair3  the same for the hip pairs (walking; not in the paper)
+  joint_angles              hip, knee, ankle angles against their plan
   muscle_forces_mono        force reference and force of the monoarticular muscles (pairs
                             1, 2, 4: rows), extensor and flexor (columns); slack shaded
   muscle_forces_bi          the same for the biarticular muscles (pairs 3, 5)
@@ -99,6 +100,29 @@ def joint_torques(r: Results) -> list[Drawn]:
                            f"Joint torques of the {_leg_label(side)} (paper fig. 5): asked by the computed-torque "
                            f"controller (dashed) and delivered by the muscle forces, tau = M f (solid). "
                            + run_sentence(r)))
+    return drawn
+
+
+def joint_angles(r: Results) -> list[Drawn]:
+    drawn = []
+    for side in r.sides:
+        joints = [j for j in JOINTS if r.has(f"leg.{side}q_{j}")]
+        if not joints:
+            continue
+        fig, axes = style.panels(len(joints), height=1.7)
+        for ax, j in zip(axes[:, 0], joints):
+            if r.has(f"leg.{side}q_{j}_planned"):
+                ax.plot(r.time, np.degrees(r.get(f"leg.{side}q_{j}_planned")), label="planned", **style.REFERENCE)
+            ax.plot(r.time, np.degrees(r.get(f"leg.{side}q_{j}")), label="actual", **style.ACTUAL)
+            ax.set_ylabel(f"{j} [deg]")
+            ax.set_title(f"{_leg_label(side)}: {j}")
+            style.mark_events(ax, r.push_times)
+        axes[0, 0].legend(loc="best")
+        axes[-1, 0].set_xlabel("time [s]")
+        drawn.append(Drawn(f"joint_angles{_suffix(side)}", fig,
+                           f"Joint angles of the {_leg_label(side)}, planned (dashed) and actual (solid), deg: hip "
+                           f"(thigh against the upright trunk, > 0 extension), knee (flexion > 0), ankle (shank "
+                           f"against the ground, 90 deg upright). " + run_sentence(r)))
     return drawn
 
 
@@ -324,7 +348,7 @@ def gait_snapshots(r: Results, snapshots: int = 9) -> list[Drawn]:
 
 
 PAPER_FIGURES = (joint_torques, muscle_torques, motor_tracking)
-FIGURES = PAPER_FIGURES + (muscle_forces, motor_electrical, hip_path, gait_snapshots)
+FIGURES = PAPER_FIGURES + (joint_angles, muscle_forces, motor_electrical, hip_path, gait_snapshots)
 
 
 def draw_all(r: Results, captions: bool = True):

@@ -20,6 +20,7 @@ import base64
 import html
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +50,7 @@ td.num{text-align:right;font-variant-numeric:tabular-nums}tr.bad td,tr.bad th{ba
 .health.warn{border-color:#c0241b;background:#fff1f0}.health.none{border-color:#bbb;background:#f6f6f6}
 .health .warnings li{color:#8a1410;font-weight:600}
 .warning-banner{background:#c0241b;color:#fff;padding:.5em 1em;border-radius:6px;font-weight:600;margin:.6em 0}
-figure{margin:1.2em 0}figure img{width:100%;max-width:1000px;height:auto;border:1px solid #eee}
+figure{margin:1.2em 0}figure img{max-width:100%;height:auto;border:1px solid #eee}
 figcaption{font-size:.88em;color:#333;max-width:60em}
 #player canvas{border:1px solid #bbb;background:#fff;max-width:100%}
 .controls{display:flex;gap:.8em;align-items:center;margin:.4em 0}.controls input[type=range]{flex:1}
@@ -183,7 +184,7 @@ def _generic(value) -> str:
         rows = "".join(f"<tr><th>{_e(k)}</th><td>{_generic(v)}</td></tr>" for k, v in value.items())
         return f"<table>{rows}</table>"
     if isinstance(value, list):
-        if value and all(not isinstance(v, (dict, list)) for v in value) and len(value) <= 8:
+        if value and all(not isinstance(v, (dict, list)) for v in value) and len(value) <= 64:
             return _e(", ".join(_number(v) for v in value))
         return "<ul>" + "".join(f"<li>{_generic(v)}</li>" for v in value) + "</ul>"
     return _number(value)
@@ -283,10 +284,15 @@ def player_section(data: dict | None) -> str:
             "simulated time; schematic trunk, foot and muscle attachments.</p></section>")
 
 
+SCREEN_SCALE = 1.7  # px on screen per pt of the figure: a 7 in wide figure shows 857 px wide
+
+
 def _figure_html(d) -> str:
     svg = style.svg_bytes(d.fig)
     uri = "data:image/svg+xml;base64," + base64.b64encode(svg).decode("ascii")
-    return (f"<figure id='fig-{_e(d.name)}'><img alt='{_e(d.name)}' src='{uri}'>"
+    width = re.search(rb'<svg[^>]*\swidth="([0-9.]+)pt"', svg)
+    size = f" width='{float(width.group(1)) * SCREEN_SCALE:.0f}'" if width else ""
+    return (f"<figure id='fig-{_e(d.name)}'><img alt='{_e(d.name)}'{size} src='{uri}'>"
             f"<figcaption><b>{_e(d.name)}</b>: {_e(d.caption)}</figcaption></figure>")
 
 

@@ -53,7 +53,7 @@ def draw(r: Results, signals: list[str], name: str = "signals", caption: str | N
             ax.plot(r.time, r.get(s), label=s, color=style.SERIES[k % len(style.SERIES)])
         ax.set_ylabel(f"[{unit}]" if unit else (names[0] if len(names) == 1 else "value"))
         style.mark_events(ax, r.push_times)
-        ax.legend(loc="best")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axes[-1, 0].set_xlabel("time [s]")
     return Drawn(name, fig, caption or f"Recorded signals of {r.csv.name} against time"
                  + (", one panel per unit." if r.units else "."))

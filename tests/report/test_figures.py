@@ -16,7 +16,7 @@ from cosim.report import figures, style
 from cosim.report.results import read
 
 STANCE_FIGURES = ["fig05_joint_torques", "fig07_muscle_torques", "fig08_motor_pair2", "fig09_motor_pair4",
-                  "fig10_motor_pair5", "muscle_forces_mono", "muscle_forces_bi", "motor_electrical_mono",
+                  "fig10_motor_pair5", "joint_angles", "muscle_forces_mono", "muscle_forces_bi", "motor_electrical_mono",
                   "motor_electrical_bi", "hip_path", "gait_snapshots"]
 """Paper figs. 5, 7 (a push), 8-10 (muscles 2, 4, 5: the stance muscles e2, f2, e4, f4, e5) and
 the run's own figures."""
