@@ -31,6 +31,13 @@ def colours(n: int = 32) -> list[str]:
     return [to_hex(cmap(0.12 + 0.88 * k / (n - 1))) for k in range(n)]
 
 
+def _colour(palette: list[str], force: float, peak: float, slack: bool) -> str:
+    """The palette's colour of a muscle force (N) against the run's peak; grey when slack or unknown."""
+    if slack or not np.isfinite(force):
+        return "0.6"
+    return palette[min(len(palette) - 1, int(len(palette) * max(force, 0.0) / peak))]
+
+
 def _writer(path: Path, fps: float):
     from matplotlib import animation, rcParams
 
@@ -50,7 +57,9 @@ def write(csv: str | Path, output: str | Path, fps: float = DEFAULT_FPS, dpi: in
     the number of frames."""
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation
+    from matplotlib.cm import ScalarMappable
     from matplotlib.collections import LineCollection
+    from matplotlib.colors import ListedColormap, Normalize
 
     if not fps > 0:
         raise AnimationError(f"--fps must be positive, got {fps:g}")
@@ -89,9 +98,6 @@ def write(csv: str | Path, output: str | Path, fps: float = DEFAULT_FPS, dpi: in
         scale = gait_geometry.arrow_scale(g)
         if len(g.legs) > 1:
             ax.legend(loc="upper right", fontsize=7)
-        from matplotlib.cm import ScalarMappable
-        from matplotlib.colors import ListedColormap, Normalize
-
         fig.colorbar(ScalarMappable(Normalize(0, g.peak_force), ListedColormap(palette)), ax=ax, shrink=0.6,
                      label="muscle force [N] (grey dashed: slack)")
 
@@ -100,9 +106,7 @@ def write(csv: str | Path, output: str | Path, fps: float = DEFAULT_FPS, dpi: in
                 legs[label].set_data(points[k, :4, 0], points[k, :4, 1])
                 feet[label].set_data(points[k, 4:, 0], points[k, 4:, 1])
             muscles.set_segments([m.ends[k] for m in g.muscles])
-            muscles.set_color([("0.6" if m.slack[k] else
-                                palette[min(len(palette) - 1, int(len(palette) * max(m.force[k], 0) / g.peak_force))])
-                               for m in g.muscles])
+            muscles.set_color([_colour(palette, m.force[k], g.peak_force, m.slack[k]) for m in g.muscles])
             muscles.set_linestyle([(0, (2, 2)) if m.slack[k] else "solid" for m in g.muscles])
             hip = g.legs[next(iter(g.legs))][k, 1]
             if g.push is not None and np.any(g.push[k]):
