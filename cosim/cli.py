@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 from pathlib import Path
 
@@ -185,7 +186,9 @@ def _references(args: argparse.Namespace) -> int:
     from cosim.scenario.references import regenerate
 
     for csv in regenerate(args.scenarios, args.results):
-        write_figures(csv, args.results / f"{csv.stem}_plots")
+        figures = args.results / f"{csv.stem}_plots"
+        shutil.rmtree(figures, ignore_errors=True)  # generated: no figure of an older layout stays
+        write_figures(csv, figures)
         print(csv)
     return 0
 
