@@ -75,7 +75,7 @@ def _run(args: argparse.Namespace) -> int:
         return _run_monolithic(args)
     try:
         meta = run_file(args.scenario, args.output, progress=False if args.quiet else None,
-                        parallel=not args.one_thread)
+                        one_thread=args.one_thread)
     except RunFailed:
         if args.report:  # the report of a failed run is the one most worth reading
             _write_report(args.output or _default_csv(args.scenario))
