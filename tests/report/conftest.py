@@ -25,7 +25,7 @@ simulation: {step: 0.001, stop_time: 0.4, record_every: 2}
 
 FAILING = """name: failing
 external_forces:
-  - {force: [.nan, 0.0], start: 0.05, compensated: false}
+  - {force: [1.0e9, 0.0], start: 0.05, compensated: false}
 simulation: {stop_time: 0.2}
 """
 
@@ -63,8 +63,8 @@ def walking_run(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def failed_run(tmp_path_factory) -> Path:
-    """A run that ends early (a NaN push makes a drive's Newton iteration fail at 0.051 s),
-    its sidecar given a run-health record with warnings."""
+    """A run that ends early (a 1e9 N push makes a drive fail just after 0.05 s), its sidecar
+    given a run-health record with warnings."""
     csv = _run(tmp_path_factory.mktemp("failed"), "failing", FAILING, code=1, options=["--report"])
     assert "ended early" in csv.with_suffix(".html").read_text()  # run --report: a failed run's report too
     sidecar = csv.with_name(csv.name + ".json")

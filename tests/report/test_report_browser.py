@@ -63,7 +63,7 @@ def test_report_of_a_run_renders_figures_and_animation(stance_run, tmp_path):
     page = _report(stance_run, tmp_path)
     text = page.read_text()
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", text), "the report must not load anything"
-    shown = render(page, tmp_path)
+    shown = render(page, tmp_path, size=(1200, 2600))  # down to the animation below the health section
     assert shown.console == [], shown.console  # no script error, no message
     dom = Elements(shown.dom)
     assert dom.all("body")[0].get("data-report") == "ready", dom.text("report-status")
@@ -94,7 +94,7 @@ def test_report_of_a_failed_run_shows_its_warnings(failed_run, tmp_path):
     warnings = dom.text("warnings")
     assert "leg below the ground: lowest_point_m -0.021 m (leg.ankle_z at t = 0.05 s), limit >= 0 m" in warnings
     assert "reason: drive saturated; time_s: 0.04" in warnings
-    assert "run status: ended early: ComponentError" in warnings
+    assert "run status: ended early: ComponentError: component 'drive_" in warnings
     assert "3 warnings" in dom.text("health-warnings-banner")
     assert "lowest point of any body" in dom.text("summary") and "12.5" in dom.text("health")
     failed_checks = re.findall(r'<tr class="bad"><th>([^<]*)</th>', shown.dom)
