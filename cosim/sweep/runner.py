@@ -89,6 +89,12 @@ def run_task(task: dict) -> dict:
 TRACKER_QUIET = "ignore::UserWarning:multiprocessing.resource_tracker"
 
 
+class SchedulerError(UserError):
+    """A Dask scheduler address that does not answer or is not an address (exit code 2)."""
+
+    exit_code = 2
+
+
 class SweepInterrupted(UserError):
     """Ctrl-C (exit code 130) or SIGTERM (143) during a sweep; the summary of what finished is written."""
 
@@ -203,7 +209,9 @@ def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = No
         _remove_partial_files(plan.runs_dir, todo.keys() - results.keys())
     table = summary_table(plan, results, stopped=stopped is not None)
     summary = plan.output / "summary.csv"
-    table.to_csv(summary, index=False)
+    partial = summary.with_name(f".summary.csv.{os.getpid()}.tmp")  # renamed into place: never half-written
+    table.to_csv(partial, index=False)
+    os.replace(partial, summary)
     if stopped is not None:
         terminated = isinstance(stopped, (Terminated, RunTerminated))
         finished = sum(1 for r in results.values() if not r.get("reused"))
@@ -220,7 +228,10 @@ def _on_dask(todo: dict[str, dict], results: dict[str, dict], scheduler: str | N
     cluster = None
     with ExitStack() as stack:
         if scheduler:
-            client = stack.enter_context(Client(scheduler))
+            try:
+                client = stack.enter_context(Client(scheduler))
+            except (OSError, ValueError) as error:  # unreachable, or not an address
+                raise SchedulerError(f"scheduler {scheduler}: {' '.join(str(error).split())}") from None
         else:
             # A worker killed mid-run leaves its semaphores to multiprocessing's resource tracker,
             # which frees them and says so on stderr; the tracker takes this process's -W options.
