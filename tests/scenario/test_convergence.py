@@ -38,8 +38,12 @@ def test_coupling_error_falls_with_the_step_at_first_order(algorithm):
 
 def test_first_order_hold_inputs_are_far_more_accurate_than_held_ones():
     """Extrapolation 1 (the default): the FMI 2 FMUs follow each input's line through its last
-    two values within the step, instead of a held value that jumps at every step."""
+    two values within the step, instead of a held value that jumps at every step. Measured on
+    smooth drives (the amplifier's current limit set out of the way): the current limiter
+    switches the drive between position and current control, which makes both first order in
+    the step (with it: 3.5e-3 and 1.3e-3 m against 2.1e-2 and 8.5e-3 m at 2 and 1 ms, 6x)."""
     s = scenario("stance_push", 0.4)
+    s = s.model_copy(update={"motor": {**s.motor, "I_peak": 1000.0, "I_cont": 1000.0}})
     table, _ = study(s, [0.002, 0.001], [("jacobi", 0), ("jacobi", 1)])
     held = table[table.extrapolation == 0]["hip_error_m"].to_numpy()
     interpolated = table[table.extrapolation == 1]["hip_error_m"].to_numpy()
