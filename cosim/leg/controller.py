@@ -5,15 +5,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .distribution import PRETENSION, RADIUS, DistributionParameters, _achieved, _muscle_torques, _torques, distributor
+from .distribution import (
+    PRETENSION, RADIUS, DistributionParameters, Distributor, _achieved, _muscle_torques, _torques, distributor,
+)
 from .dynamics import _inverse_dynamics
 from .jit import kernel
 from .kinematics import (
-    A_LENGTH, B_LENGTH, LegState, Phase, _joint_reference, _reachable, chains, pose, unreachable,
+    A_LENGTH, B_LENGTH, LegState, Phase, UnreachableError, _joint_reference, _reachable, chains, pose, unreachable,
 )
 from .muscles import MUSCLES, REST_LENGTH, MuscleParameters, _forces, _joint_side, _static, moment_arms
 from .params import LegParameters
@@ -24,13 +26,21 @@ from .trajectory import GaitParameters, _hip, _stance_target, _step_index, _swin
 class ControlParameters:
     """kp (1/s^2), kd (1/s): joint-space PD gains of the computed-torque law
     tau = D(q) (qdd_d + kp e + kd de) + C(q, qd) qd + g(q) - J^T F_known, e = q_d - q.
-    rate_step (s): central-difference step for the force-reference rate."""
+    rate_step (s): central-difference step for the force-reference rate.
+    reference: "measured" (default): cable references about the measured joint angles,
+    x = M^T q + stretch(f); "planned": about the planned ones, x = M^T q_d + stretch(f), so
+    that the muscles' own stiffness pulls the leg back to its plan (stiffness control)."""
 
     kp: float = 400.0
     kd: float = 40.0
     distribution: DistributionParameters = field(default_factory=DistributionParameters)
     muscle: MuscleParameters = field(default_factory=MuscleParameters)
     rate_step: float = 1e-3
+    reference: str = "measured"
+
+    def __post_init__(self) -> None:
+        if self.reference not in REFERENCES:
+            raise ValueError(f"ControlParameters.reference {self.reference!r} is not one of {', '.join(REFERENCES)}")
 
 
 @dataclass(frozen=True)
@@ -78,7 +88,8 @@ def _no_force(t: float) -> tuple[float, float]:
 # swing).
 Q_DES, QD_DES, TAU, T_MUSCLE, FORCE, X_REF, V_REF, TORQUE_ERROR, OVER_STRETCH, PHASE, COMMAND = (
     0, 3, 6, 9, 14, 23, 32, 41, 42, 51, 52)
-GAINS_KP, GAINS_KD, GAINS_RATE_STEP = range(3)
+GAINS_KP, GAINS_KD, GAINS_RATE_STEP, GAINS_PLANNED = range(4)
+REFERENCES = ("measured", "planned")
 
 
 class Controller:
@@ -109,11 +120,34 @@ class Controller:
         self._chains = np.stack([self.chains[ph].packed for ph in phases])
         self._distributions = np.stack([self._distributors[ph].packed for ph in phases])
         self._joints = np.array([[*self.chains[ph].joints, self.chains[ph].free_joint] for ph in phases], dtype=np.int64)
-        self._gains = np.array([control.kp, control.kd, control.rate_step])
+        self._gains = np.array([control.kp, control.kd, control.rate_step, REFERENCES.index(control.reference)])
+
+    def set_pretension(self, pretension: tuple[float, float, float, float]) -> None:
+        """Change the co-contraction of pairs 1..4 (N) for the commands from now on (the
+        distribution's pretension and force bounds; stiffness control)."""
+        dp = replace(self.control.distribution, pretension=tuple(float(p) for p in pretension))
+        self._distributions = np.stack([Distributor(ph, self.params, dp).packed for ph in (Phase.STANCE, Phase.SWING)])
 
     def phase(self, leg: int, t: float) -> Phase:
         """The phase of `leg` at time t (s)."""
         return Phase.STANCE if stance_leg(self.gait, step_index(self.gait, t)) == leg else Phase.SWING
+
+    def first_unreachable(self, stop_time: float, per_step: int = 200,
+                          most: int = 100_000) -> tuple[float, UnreachableError] | None:
+        """The first time t (s) in [0, stop_time] at which the plan leaves a leg's reach, and
+        the error, or None; the plan is sampled `per_step` times per step (at most `most`
+        times in all) and at both ends."""
+        g = self.gait
+        count = min(math.ceil(stop_time / g.step_period * per_step), most)
+        for t in np.linspace(0.0, stop_time, max(count, 1) + 1):
+            k = step_index(g, t)
+            for leg in range(self.legs):
+                stance = stance_leg(g, k) == leg
+                x, z = (_stance_target if stance else _swing_target)(g.packed, k, float(t))[:2]
+                chain = self.chains[Phase.STANCE if stance else Phase.SWING]
+                if not _reachable(chain.packed, x, z):
+                    return float(t), unreachable(chain, x, z)
+        return None
 
     def commands_into(self, t: float, q: np.ndarray, qd: np.ndarray, known_force: tuple[float, float],
                       out: np.ndarray) -> None:
@@ -163,22 +197,23 @@ def _plan(c: np.ndarray, g: np.ndarray, k: int, stance: bool, t: float):
     else:
         hip = _hip(g, t)
         target, base_acceleration = _swing_target(g, k, t), (hip[4], hip[5])
-    ok = _reachable(c, target[0], target[1])
-    if not ok:  # a reachable stand-in keeps the arithmetic finite; the caller raises
+    x, z = target[0], target[1]
+    ok = _reachable(c, x, z)
+    if not ok:  # a reachable stand-in keeps the arithmetic finite; the caller raises with (x, z)
         target = (c[A_LENGTH] + c[B_LENGTH], 0.0, 0.0, 0.0, 0.0, 0.0)
     q, qd, qdd, ps = _joint_reference(c, (target[0], target[1]), (target[2], target[3]), (target[4], target[5]))
-    return ok, target[0], target[1], q, qd, qdd, ps, base_acceleration
+    return ok, x, z, q, qd, qdd, ps, base_acceleration
 
 
 @kernel
 def _feedforward(c, g, d, k, stance, t, force, T, f):
     """Muscle torques T and forces f (N) of the plan alone (no feedback) at time t (s).
-    Returns False if the plan is out of reach at t."""
-    ok, _, _, q, qd, qdd, ps, base_acceleration = _plan(c, g, k, stance, t)
+    Returns whether the plan is within reach at t, and its tip target (x, z) (m) there."""
+    ok, x, z, q, qd, qdd, ps, base_acceleration = _plan(c, g, k, stance, t)
     tau = _inverse_dynamics(c, ps, qd, qdd, force, base_acceleration)
     _muscle_torques(d, _torques(d, tau[0], tau[1]), T)
     _forces(T, d[RADIUS], d[PRETENSION:], f)
-    return ok
+    return ok, x, z
 
 
 @kernel
@@ -227,11 +262,15 @@ def _command(c, g, d, mp, gains, M, joints, k, stance, t, q, qd, fx, fz, out):
     out[TAU + j0], out[TAU + j1], out[TAU + free] = tau2[0], tau2[1], 0.0
     T_ff, ahead, behind = np.empty(5), np.empty(9), np.empty(9)
     for when, into in ((t + dt, ahead), (t - dt, behind)):
-        if not _feedforward(c, g, d, k, stance, when, force, T_ff, into):
-            return when, 0.0, 0.0
+        ok, x, z = _feedforward(c, g, d, k, stance, when, force, T_ff, into)
+        if not ok:
+            return when, x, z
+    about_plan = gains[GAINS_PLANNED] == 1.0
+    q_ref = out[Q_DES:QD_DES] if about_plan else q
+    qd_ref = out[QD_DES:TAU] if about_plan else qd
     for m in range(9):
         s, total, compliance = _static(forces[m], mp)
-        out[X_REF + m] = _joint_side(M, q, m) + total
-        out[V_REF + m] = _joint_side(M, qd, m) + compliance * ((ahead[m] - behind[m]) / (2 * dt))
+        out[X_REF + m] = _joint_side(M, q_ref, m) + total
+        out[V_REF + m] = _joint_side(M, qd_ref, m) + compliance * ((ahead[m] - behind[m]) / (2 * dt))
         out[OVER_STRETCH + m] = 1.0 if s > mp[REST_LENGTH] else 0.0
     return math.nan, 0.0, 0.0

@@ -148,7 +148,7 @@ def summary(bound: list[Watch], stats: Statistics, coupling: CouplingStatistics 
                             f"{_format(limit, c.unit)}")
     initialization = None
     if coupling is not None:
-        loops = [vars(loop) for loop in getattr(coupling, "algebraic_loops", ())]
+        loops = [vars(loop) for loop in coupling.algebraic_loops]
         initialization = {"settled": coupling.initialization_settled, "passes": coupling.initialization_passes,
                           "algebraic_loops": loops}
         if not coupling.initialization_settled:
