@@ -12,6 +12,10 @@ model JointDrive
   output Real i(unit = "A") "Armature current";
   output Real V(unit = "V") "Applied armature voltage";
   output Real V_demand(unit = "V") "Controller voltage before saturation";
+  output Real I_limit(unit = "A") "Present current limit of the drive's amplifier";
+  output Real voltage_saturated(unit = "1") "1 when the supply voltage limits the applied voltage, else 0";
+  output Real current_limited(unit = "1") "1 when the amplifier's current limiter lowers the applied voltage, else 0";
+  output Real T_winding(unit = "K") "Motor winding temperature";
 equation
   drive.x_ref = q_ref;
   drive.v_ref = w_ref;
@@ -21,4 +25,8 @@ equation
   i = drive.i;
   V = drive.V;
   V_demand = drive.V_demand;
+  I_limit = drive.I_limit;
+  voltage_saturated = drive.voltage_saturated;
+  current_limited = drive.current_limited;
+  T_winding = drive.T_winding;
 end JointDrive;

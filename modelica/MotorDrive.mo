@@ -10,7 +10,7 @@ model MotorDrive
   parameter Real I_cont(unit = "A", min = 1e-3, max = 1000) = 5.77 "Continuous current limit: the RE 40's nominal current (the ESCON 70/10 gives 10 A; set to the motor's rating)";
   parameter Real t_peak(unit = "s", min = 1e-3, max = 1e5) = 4 "Time at I_peak from rest until the limit falls to I_cont (i^2 t budget (I_peak^2 - I_cont^2) t_peak; ESCON 70/10: 4 s)";
   parameter Real K_current(unit = "V/A", min = 0, max = 1000) = 1.35 "Current limiter gain: at the limit the current settles with time constant L / (R + K_current) = 50 us";
-  parameter Real x_start(unit = "m", min = -1, max = 1) = 0 "Cable take-up at t = 0 (sets the motor angle through an initial equation)";
+  parameter Real x_start(unit = "m", min = -1000, max = 1000) = 0 "Cable take-up at t = 0 (sets the motor angle through an initial equation)";
   input Real x_ref(unit = "m") "Cable take-up reference";
   input Real v_ref(unit = "m/s") "Cable take-up velocity reference (feed-forward of the D term)";
   input Real f_load(unit = "N") "Cable tension pulling the drum back (the muscle force)";

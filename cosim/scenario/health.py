@@ -1,9 +1,10 @@
 """Run health: how physical a run was, computed for every run whatever its `outputs:` list.
 
 The checks are data: each `Check` names the variables it watches ("component.variable"
-patterns, fnmatch on each part), the statistic it takes of each, and a limit, either a number or the
-name of a parameter of each matched component (read from the FMU after initialisation, so
-a scenario's `motor:` overrides count). A check whose patterns match no variable of the run's
+patterns, fnmatch on each part), the statistic it takes of each, and a limit, either a number
+or the name of a parameter of each matched component or of a sub-model of it (a JointDrive's
+drive.I_peak), read from the FMU after initialisation, so a scenario's `motor:` overrides
+count. A check whose patterns match no variable of the run's
 system is left out (the stance-only ankle checks in walking, the ground signals before the
 biped records them): to check a new signal, add a row to `CHECKS`.
 
@@ -95,10 +96,18 @@ def watches(system: System, checks: tuple[Check, ...] = CHECKS) -> list[Watch]:
                         if any(fnmatchcase(c, pc) and fnmatchcase(v, pv) for pc, pv in patterns))
         if not matched:
             continue
-        limits = tuple(f"{n.partition('.')[0]}.{check.limit}" if isinstance(check.limit, str) else check.limit
-                       for n in matched)
+        limits = tuple(_parameter(system, n.partition(".")[0], check.limit) if isinstance(check.limit, str)
+                       else check.limit for n in matched)
         out.append(Watch(check, matched, limits))
     return out
+
+
+def _parameter(system: System, component: str, name: str) -> str:
+    """"component.name", or the parameter of that name in a sub-model of the component
+    (a JointDrive's drive.I_peak)."""
+    variables = system.components[system.position(component)].variables
+    found = name if name in variables else next((v for v in variables if v.endswith("." + name)), name)
+    return f"{component}.{found}"
 
 
 def observer(bound: list[Watch]) -> Statistics:

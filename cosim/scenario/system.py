@@ -567,13 +567,14 @@ def drive_start_values(s: Scenario, muscle: str, x0: float) -> dict[str, float]:
 def joint_drive_start_values(s: Scenario, x0: float, v0: float, defaults: dict[str, float]) -> dict[str, float]:
     """JointDrive start values: the scenario's `motor:` overrides on its inner drive
     (drive.<name>), its `joint_drive:` overrides, and the rotor angle and speed putting the
-    gear output at x0 (rad) moving at v0 (rad/s), the references at the start, so that the
-    drive starts delivering the commanded torque; ``defaults`` are the FMU's parameter values."""
+    gear output at x0 (rad, the drive's x_start) moving at v0 (rad/s), the references at the
+    start, so that the drive starts delivering the commanded torque; ``defaults`` are the
+    FMU's parameter values."""
     values = {f"drive.{k}": v for k, v in s.motor.items()}
     values.update(s.joint_drive)
     ratio = values.get("drive.ratio", defaults["drive.ratio"])
     r_drum = values.get("drive.r_drum", defaults["drive.r_drum"])
-    values["drive.motor.phi"] = x0 * ratio / r_drum
+    values["drive.x_start"] = x0
     values["drive.motor.w"] = v0 * ratio / r_drum
     return values
 
