@@ -344,6 +344,19 @@ class LegComponent(PythonComponent):
             self._ankle_reaction()
         self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
 
+    def exit_initialization(self) -> None:
+        """The muscle forces are known now (initialisation passed them in): publish the
+        torques they deliver at the start time (and the stance ankle's reaction that follows),
+        which `_reset` could only compute from zero forces."""
+        self._take_forces()
+        np.dot(self._forces, self._MT, out=self._tau_m)
+        if self.scenario.legs == 1:
+            self._ankle_reaction()
+        self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
+
+    def _take_forces(self) -> None:
+        self._forces[:, self._used] = self.values.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+
     def _ankle_reaction(self) -> None:
         """The pinned ankle's constraint force (`leg.base_reaction`, the chain's accelerations
         from the muscle forces and the external force held over the step just taken) and the
@@ -363,7 +376,7 @@ class LegComponent(PythonComponent):
 
     def step(self, time: float, step_size: float) -> None:
         v = self.values
-        self._forces[:, self._used] = v.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+        self._take_forces()
         self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
         self._publish(time + step_size)
 
@@ -579,13 +592,14 @@ def drive_start_values(s: Scenario, muscle: str, x0: float) -> dict[str, float]:
 def joint_drive_start_values(s: Scenario, x0: float, v0: float, defaults: dict[str, float]) -> dict[str, float]:
     """JointDrive start values: the scenario's `motor:` overrides on its inner drive
     (drive.<name>), its `joint_drive:` overrides, and the rotor angle and speed putting the
-    gear output at x0 (rad) moving at v0 (rad/s), the references at the start, so that the
-    drive starts delivering the commanded torque; ``defaults`` are the FMU's parameter values."""
+    gear output at x0 (rad, the drive's x_start) moving at v0 (rad/s), the references at the
+    start, so that the drive starts delivering the commanded torque; ``defaults`` are the
+    FMU's parameter values."""
     values = {f"drive.{k}": v for k, v in s.motor.items()}
     values.update(s.joint_drive)
     ratio = values.get("drive.ratio", defaults["drive.ratio"])
     r_drum = values.get("drive.r_drum", defaults["drive.r_drum"])
-    values["drive.motor.phi"] = x0 * ratio / r_drum
+    values["drive.x_start"] = x0
     values["drive.motor.w"] = v0 * ratio / r_drum
     return values
 
