@@ -258,3 +258,147 @@ def distribute(
     achieved = d.achieved(t)
     error = math.hypot(achieved[0] - tau[0], achieved[1] - tau[1])
     return Distribution(np.array(T), np.array(d.forces(T)), np.array(achieved), error)
+
+
+# -- all three joints of a leg (the biped) ---------------------------------------------------
+# tau = TORQUE_MAP T over (hip, knee, ankle) with all five muscle torques T1..T5. The
+# solutions of A T = tau are T = T_mn + N s, T_mn = pinv(A) tau orthogonal to the two
+# orthonormal columns of N, so |T|^2 = |T_mn|^2 + |s|^2: the bounded minimum norm is the
+# point of the polygon {s : lb <= T_mn + N s <= ub} closest to the origin.
+
+# Layout of `distributor3`'s packed array: pulley radius, A (3x5), pinv(A) (5x3), N (5x2),
+# bounds lb, ub (5 each), the four pretensions, all row-major.
+R3, A3, PINV3, NULL3, LB3, UB3, PRETENSION3, _SIZE3 = 0, 1, 16, 31, 41, 46, 51, 55
+REGULARISATION = 1e-6
+"""Weight (relative to the torque error) of |T|^2 in the bounded least squares of a torque no
+split within the bounds can deliver: min |A T - tau|^2 + REGULARISATION |T|^2, a strictly
+convex box QP whose solution is unique (the least-error split of smallest norm, to about 1e-6)."""
+
+
+@lru_cache(maxsize=64)
+def distributor3(params: LegParameters, dp: DistributionParameters) -> np.ndarray:
+    """The packed three-joint split (layout R3 .. PRETENSION3) of `dp`'s bounds: every
+    pair's torque within +-(force_limit - pretension) r, T5 in [0, force_limit r]."""
+    A = TORQUE_MAP
+    room = [(dp.force_limit - p) * params.r for p in dp.pretension + (0.0,)]
+    lb, ub = [-x for x in room], room
+    lb[4] = 0.0  # e5 has no antagonist: T5 >= 0
+    packed = np.zeros(_SIZE3)
+    packed[R3] = params.r
+    packed[A3:PINV3] = A.ravel()
+    packed[PINV3:NULL3] = np.linalg.pinv(A).ravel()
+    packed[NULL3:LB3] = np.linalg.svd(A)[2][3:].T.ravel()
+    packed[LB3:UB3], packed[UB3:PRETENSION3] = lb, ub
+    packed[PRETENSION3:] = dp.pretension
+    packed.flags.writeable = False
+    return packed
+
+
+def distribute3(tau: np.ndarray, params: LegParameters, dp: DistributionParameters) -> Distribution:
+    """Split the joint torques tau (N m) over (hip, knee, ankle) into T1..T5 (bounded
+    minimum norm; least torque error if no split meets the bounds) and muscle forces."""
+    d = distributor3(params, dp)
+    T, forces = np.zeros(5), np.zeros(9)
+    _split3(d, float(tau[0]), float(tau[1]), float(tau[2]), T)
+    _forces(T, d[R3], d[PRETENSION3:], forces)
+    achieved = TORQUE_MAP @ T
+    return Distribution(T, forces, achieved, float(np.linalg.norm(achieved - tau)))
+
+
+@kernel
+def _inside(d: np.ndarray, t_mn: np.ndarray, s0: float, s1: float) -> bool:
+    N, lb, ub = d[NULL3:LB3], d[LB3:UB3], d[UB3:PRETENSION3]
+    for i in range(5):
+        v = t_mn[i] + N[2 * i] * s0 + N[2 * i + 1] * s1
+        if v < lb[i] - 1e-9 or v > ub[i] + 1e-9:
+            return False
+    return True
+
+
+@kernel
+def _split3(d: np.ndarray, t1: float, t2: float, t3: float, T: np.ndarray) -> None:
+    """T1..T5 (N m) into T for joint torques (t1, t2, t3) (N m): the point of the feasible
+    polygon nearest s = 0 is s = 0 itself, the foot of the origin on one of the ten bound
+    lines, or a vertex where two of them cross; every candidate is tried, the feasible one
+    of least |s| wins. An empty polygon falls back to `_box_least_squares`."""
+    P, N, lb, ub = d[PINV3:NULL3], d[NULL3:LB3], d[LB3:UB3], d[UB3:PRETENSION3]
+    t_mn = np.empty(5)
+    for i in range(5):
+        t_mn[i] = P[3 * i] * t1 + P[3 * i + 1] * t2 + P[3 * i + 2] * t3
+    best, b0, b1 = math.inf, 0.0, 0.0
+    if _inside(d, t_mn, 0.0, 0.0):
+        best = 0.0
+    else:
+        # line k: N_i . s = c_k, i = k // 2, c = bound - T_mn_i (lower bound for even k)
+        for k in range(10):
+            i = k // 2
+            ck = (lb[i] if k % 2 == 0 else ub[i]) - t_mn[i]
+            n0, n1 = N[2 * i], N[2 * i + 1]
+            nn = n0 * n0 + n1 * n1
+            if nn > 1e-24:
+                s0, s1 = ck * n0 / nn, ck * n1 / nn
+                r = s0 * s0 + s1 * s1
+                if r < best and _inside(d, t_mn, s0, s1):
+                    best, b0, b1 = r, s0, s1
+            for m in range(k + 1, 10):
+                j = m // 2
+                if j == i:
+                    continue
+                cm = (lb[j] if m % 2 == 0 else ub[j]) - t_mn[j]
+                m0, m1 = N[2 * j], N[2 * j + 1]
+                det = n0 * m1 - n1 * m0
+                if abs(det) < 1e-12:
+                    continue
+                s0, s1 = (ck * m1 - n1 * cm) / det, (n0 * cm - ck * m0) / det
+                r = s0 * s0 + s1 * s1
+                if r < best and _inside(d, t_mn, s0, s1):
+                    best, b0, b1 = r, s0, s1
+    if best == math.inf:
+        _box_least_squares(d, t1, t2, t3, T)
+        return
+    for i in range(5):
+        T[i] = min(max(t_mn[i] + N[2 * i] * b0 + N[2 * i + 1] * b1, lb[i]), ub[i])
+
+
+@kernel
+def _box_least_squares(d: np.ndarray, t1: float, t2: float, t3: float, T: np.ndarray) -> None:
+    """argmin |A T - tau|^2 + REGULARISATION |T|^2 over lb <= T <= ub into T. The problem
+    is strictly convex, so its minimum is the minimiser over the affine hull of the face of
+    the box it lies on: every face (each T_i free, at lb or at ub) is tried and the
+    admissible candidate of least objective wins."""
+    A, lb, ub = d[A3:PINV3].reshape(3, 5), d[LB3:UB3], d[UB3:PRETENSION3]
+    tau = np.array([t1, t2, t3])
+    H = A.T @ A + REGULARISATION * np.eye(5)
+    g = A.T @ tau
+    best = math.inf
+    t = np.empty(5)
+    for code in range(243):
+        free = np.empty(5, dtype=np.int64)
+        n_free, c = 0, code
+        for i in range(5):
+            state = c % 3
+            c //= 3
+            if state == 0:
+                free[n_free] = i
+                n_free += 1
+            else:
+                t[i] = lb[i] if state == 1 else ub[i]
+        if n_free == 5:
+            continue
+        if n_free > 0:
+            f = free[:n_free]
+            rhs = g[f].copy()
+            for i in range(5):
+                if (code // 3**i) % 3 != 0:
+                    rhs -= H[f, i] * t[i]
+            t[f] = np.linalg.solve(H[f][:, f], rhs)
+            admissible = True
+            for i in f:
+                admissible = admissible and lb[i] - 1e-12 <= t[i] <= ub[i] + 1e-12
+            if not admissible:
+                continue
+        e = A @ t - tau
+        objective = e @ e + REGULARISATION * (t @ t)
+        if objective < best:
+            best = objective
+            T[:] = t

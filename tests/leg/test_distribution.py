@@ -114,3 +114,34 @@ def test_co_contraction_keeps_the_torques():
 def test_unknown_method_is_rejected():
     with pytest.raises(ValueError, match="minimum_norm"):
         DistributionParameters(method="fastest")
+
+
+def test_three_joint_split_is_scipys_bounded_minimum_norm():
+    """All three joints of a biped leg with all five muscle torques: against scipy's SLSQP
+    (min |T|^2, A T = tau, bounds) where a split meets the bounds, and against scipy's
+    bounded least squares (lsq_linear, BVLS) of the same regularised problem where none does."""
+    from scipy.optimize import lsq_linear, minimize
+
+    from cosim.leg.distribution import LB3, PRETENSION3, REGULARISATION, UB3, distribute3, distributor3
+
+    dp = DistributionParameters(pretension=(20.0, 5.0, 0.0, 40.0), force_limit=800.0)
+    d = distributor3(P, dp)
+    lb, ub = d[LB3:UB3], d[UB3:PRETENSION3]
+    A = TORQUE_MAP
+    branches = set()
+    for tau in RNG.normal(scale=15, size=(120, 3)):
+        split = distribute3(tau, P, dp)
+        T = split.muscle_torques
+        assert np.all(T >= lb - 1e-12) and np.all(T <= ub + 1e-12)
+        assert np.all(split.forces >= -1e-9) and np.all(split.forces <= dp.force_limit + 1e-9)
+        exact = split.torque_error < 1e-9
+        branches.add(exact)
+        if exact:
+            ref = minimize(lambda x: x @ x, np.zeros(5), jac=lambda x: 2 * x, bounds=list(zip(lb, ub)),
+                           constraints=[{"type": "eq", "fun": lambda x: A @ x - tau, "jac": lambda x: A}],
+                           method="SLSQP", options={"ftol": 1e-15, "maxiter": 1000}).x
+        else:
+            stacked = np.vstack([A, np.sqrt(REGULARISATION) * np.eye(5)])
+            ref = lsq_linear(stacked, np.r_[tau, np.zeros(5)], bounds=(lb, ub), method="bvls", tol=1e-15).x
+        np.testing.assert_allclose(T, ref, atol=1e-7)
+    assert branches == {True, False}  # both the feasible and the out-of-reach case were seen
