@@ -46,9 +46,10 @@ from .biped import (
     standing_pose,
 )
 from .biped import mass_matrix as biped_mass_matrix
+from .biped_control import BipedControlParameters, BipedController
 from .biped_simulator import OBSERVATION, BipedSimulator
 from .controller import ControlParameters, Controller, LegCommand, Report
-from .distribution import METHODS, Distribution, DistributionParameters, distribute
+from .distribution import METHODS, Distribution, DistributionParameters, distribute, distribute3
 from .dynamics import (
     coriolis_matrix,
     forward_dynamics,
@@ -90,6 +91,7 @@ __all__ = [
     "COORDINATES", "JOINTS", "OBSERVATION", "POINTS", "BipedParameters", "BipedSimulator",
     "ContactParameters", "JointLimits", "bias_forces", "biped_mass_matrix", "energy", "foot_angle",
     "foot_angle_jacobian", "point_bias_acceleration", "point_jacobian", "points", "standing_pose",
+    "BipedControlParameters", "BipedController", "distribute3",
     "ANKLE", "HIP", "KNEE", "METHODS", "MUSCLES", "TORQUE_MAP",
     "Chain", "ControlParameters", "Controller", "Distribution", "DistributionParameters",
     "GaitParameters", "LegCommand", "LegParameters", "LegState", "MuscleParameters",

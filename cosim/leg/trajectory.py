@@ -105,14 +105,21 @@ def _hip(g: np.ndarray, t: float) -> Point:
 @kernel
 def _swing_foot(g: np.ndarray, k: int, t: float) -> Point:
     T = g[STEP_PERIOD]
-    s = t / T - k
+    return _foot_path(g, t, k * T, T, (k - 1) * g[STEP_LENGTH], (k + 1) * g[STEP_LENGTH])
+
+
+@kernel
+def _foot_path(g: np.ndarray, t: float, t0: float, duration: float, x0: float, x1: float) -> Point:
+    """Swing foot from x0 at time t0 (s) to x1 at t0 + duration (m, s): minimum-jerk
+    progress and a clearance bump, resting at either end (s clipped to [0, 1])."""
+    T = duration
+    s = min(max((t - t0) / T, 0.0), 1.0)
     # minimum-jerk progress and a bump 64 s^3 (1-s)^3 (peak 1 at s = 1/2), and their
     # derivatives d/ds, d2/ds2; divided by T, T^2 for d/dt
     prog = (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3)
     u = s * (1 - s)
     bump = (64 * u**3, 64 * (3 * u**2 * (1 - 2 * s)), 64 * (6 * u * (1 - 2 * s) ** 2 - 6 * u**2))
-    x0 = (k - 1) * g[STEP_LENGTH]  # foothold k - 1
-    L2, c, T2 = 2 * g[STEP_LENGTH], g[CLEARANCE], T**2
+    L2, c, T2 = x1 - x0, g[CLEARANCE], T**2
     return (x0 + L2 * prog[0], c * bump[0], L2 * prog[1] / T, c * bump[1] / T, L2 * prog[2] / T2, c * bump[2] / T2)
 
 

@@ -83,6 +83,53 @@ class ControlSettings(_Model):
                              "that runs at different steps co-simulate the same controller")
 
 
+class ContactSettings(_Model):
+    """Ground contact of each heel and toe of the biped (`leg: walking`); see
+    cosim.leg.ContactParameters for the sources."""
+
+    stiffness: float = Field(1.5e6, gt=0, description="Hunt-Crossley stiffness k of F_n = k d^n (1 + c d'), N/m^n")
+    exponent: float = Field(1.5, ge=1, description="Hunt-Crossley exponent n (Hertz: 1.5), 1")
+    dissipation: float = Field(1.0, ge=0, description="Hunt-Crossley dissipation c, s/m")
+    friction: float = Field(0.8, ge=0, description="Coulomb friction coefficient mu (rubber on floor), 1")
+    slip_speed: float = Field(0.01, gt=0, description="Slip speed of the regularised friction, m/s")
+
+
+class BipedSettings(_Model):
+    """Trunk and feet of the biped (`leg: walking`); thigh and shank are `leg_parameters`.
+    See cosim.leg.BipedParameters for the decisions."""
+
+    trunk_mass: float = Field(8.0, gt=0, description="Trunk mass, kg")
+    trunk_inertia: float = Field(0.11, gt=0, description="Trunk inertia about its centre of mass, kg m^2")
+    trunk_com: float = Field(0.14, ge=0, description="Trunk centre of mass above the hip, m")
+    trunk_height: float = Field(0.35, gt=0, description="Trunk top above the hip, m")
+    foot_mass: float = Field(0.5, gt=0, description="Foot mass, kg")
+    foot_inertia: float = Field(8.7e-4, gt=0, description="Foot inertia about its centre of mass, kg m^2")
+    heel: float = Field(0.04, ge=0, description="Heel behind the ankle, m")
+    toe: float = Field(0.10, gt=0, description="Toe ahead of the ankle, m")
+    ankle_height: float = Field(0.035, gt=0, description="Ankle above the sole, m")
+    contact: ContactSettings = Field(default_factory=ContactSettings, description="Ground contact")
+    substeps: int = Field(4, ge=1, description="Substeps of the plant's linearly implicit step per communication step")
+
+
+class WalkingControlSettings(_Model):
+    """The biped controller (cosim.leg.BipedControlParameters): computed torque on the
+    floating-base model with the stance foot fixed."""
+
+    kp_base: float = Field(100.0, ge=0, description="Hip position gain, 1/s^2")
+    kd_base: float = Field(20.0, ge=0, description="Hip velocity gain, 1/s")
+    kp_pitch: float = Field(200.0, ge=0, description="Trunk pitch gain, 1/s^2")
+    kd_pitch: float = Field(30.0, ge=0, description="Trunk pitch rate gain, 1/s")
+    kp_joint: float = Field(400.0, ge=0, description="Swing-leg joint gain, 1/s^2")
+    kd_joint: float = Field(40.0, ge=0, description="Swing-leg joint rate gain, 1/s")
+    cop_margin: float = Field(0.01, ge=0, description="Margin of the predicted centre of pressure from heel and toe, m")
+    friction: float = Field(0.6, ge=0, description="Friction the controller may ask of the ground, |F_x|/F_z")
+    double_support: float = Field(0.1, ge=0, description="Double support at the start of each step, s")
+    touchdown_force: float = Field(20.0, gt=0, description="Swing-foot normal force that ends a swing after mid-swing, N")
+    capture_gain: float = Field(1.0, ge=0, description="Foothold shift per metre of capture-point error, 1")
+    max_step_shift: float = Field(0.05, ge=0, description="Largest foothold shift from the plan, m")
+    landing_speed: float = Field(0.05, ge=0, description="Descent of a swing foot not down at the planned end, m/s")
+
+
 class ExternalForce(_Model):
     """A force on the body (hip), world frame (x forward, z up), applied by engine events."""
 
@@ -156,6 +203,9 @@ class Scenario(_Model):
     leg_parameters: LegSettings = Field(default_factory=LegSettings, description="Leg geometry and masses")
     gait: GaitSettings = Field(default_factory=GaitSettings, description="Planned gait")
     control: ControlSettings = Field(default_factory=ControlSettings, description="Leg controller")
+    biped: BipedSettings = Field(default_factory=BipedSettings, description="Trunk, feet and ground contact (walking)")
+    walking_control: WalkingControlSettings = Field(default_factory=WalkingControlSettings,
+                                                    description="Biped walking controller (walking)")
     external_forces: tuple[ExternalForce, ...] = Field((), description="Pushes on the hip")
     simulation: SimulationSettings = Field(default_factory=SimulationSettings, description="The run")
     outputs: tuple[str, ...] | None = Field(None, description="Recorded 'component.variable's (None: figures 5-10)")
@@ -196,6 +246,9 @@ def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
             errors.append((("simulation", "step"), f"{sim.step} s does not divide stop_time - start_time = "
                            f"{sim.stop_time - sim.start_time} s into whole steps"))
+    if s.leg == "walking" and s.used_muscles != MUSCLES:
+        errors.append((("muscles",), f"walking drives all three joints of both legs: it needs all nine muscles "
+                       f"({', '.join(MUSCLES)}), got {', '.join(s.used_muscles)}"))
     if s.leg == "stance" and s.n_steps != 1:
         errors.append((("gait", "n_steps"), f"{s.n_steps}: a stance scenario has exactly 1 step"))
     for i, push in enumerate(s.external_forces):

@@ -54,6 +54,7 @@ from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TO
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
+from .biped import BipedComponent, biped_default_outputs
 from .schema import GAIN_SI, Scenario
 
 REPO = Path(cosim.__file__).resolve().parents[1]
@@ -385,7 +386,8 @@ def drive_start_values(s: Scenario, muscle: str, x0: float, defaults: dict[str, 
 
 
 # The scenario key behind each leg parameter set, for the location of its errors.
-REJECTING_MODELS = {"MuscleParameters": ("muscle",), "LegParameters": ("leg_parameters",),
+REJECTING_MODELS = {"ContactParameters": ("biped", "contact"), "BipedParameters": ("biped",),
+                    "BipedControlParameters": ("walking_control",), "MuscleParameters": ("muscle",), "LegParameters": ("leg_parameters",),
                     "GaitParameters": ("gait",), "DistributionParameters": ("co_contraction",),
                     "ControlParameters": ("control",)}
 
@@ -398,8 +400,12 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     _check_parameters(probe, s.motor, "motor")
     muscle_probe = FmuComponent(models.muscle, "probe_muscle")
     _check_parameters(muscle_probe, s.muscle, "muscle")
+    muscle_defaults = {name: v.start for name, v in muscle_probe.variables.items()}
     try:
-        leg = LegComponent(s, {name: v.start for name, v in muscle_probe.variables.items()})
+        if s.leg == "walking":
+            leg = BipedComponent(s, muscle_defaults, lambda t: push_force(s, t, compensated_only=True))
+        else:
+            leg = LegComponent(s, muscle_defaults)
     except UnreachableError as error:
         raise ModelError(("gait",), str(error)) from None
     except ValueError as error:  # a leg, gait or control parameter the leg model rejects
@@ -451,7 +457,10 @@ def build(s: Scenario, base: Path | None = None) -> Built:
 def default_outputs(s: Scenario) -> tuple[str, ...]:
     """Figures 5-10: joint angles (actual, planned), joint torques (asked, delivered by the
     muscles), muscle torques T1..T5, force references and forces, cable references and
-    positions, voltages, currents, slack flags, stretch, hip (actual, planned), external force."""
+    positions, voltages, currents, slack flags, stretch, hip (actual, planned), external force.
+    Walking: `biped.biped_default_outputs`, derived from the biped component's layouts."""
+    if s.leg == "walking":
+        return biped_default_outputs(s, muscle_tag)
     out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.F_ext_x", "leg.F_ext_z",
            "leg.stance_leg"]
     for j in range(s.legs):

@@ -1,0 +1,456 @@
+"""Walking controller of the biped (`biped`): plan -> desired 9-dof state -> computed
+torque on the floating-base model with the stance foot fixed -> three-joint muscle
+distribution -> motor cable references, one kernel call per communication step.
+
+What the robot knows is its own model (`biped` equations, the same parameters) with the
+stance foot bolted to the ground: the constraint J_c qdd + Jdot_c qd = 0 on the stance
+ankle's position (2 rows) and the foot's angle (1 row), whose multiplier lambda =
+(F_x, F_z at the ankle, ground couple about it) is the foot's ground wrench. Given
+
+  base accelerations   qdd_b  = a_plan + kp (p_plan - p) + kd (v_plan - v), (x, z) = hip,
+                                pitch: -kp_pitch pitch - kd_pitch pitch' (trunk upright),
+  swing joints         qdd_sw = qdd_plan + kp_joint e + kd_joint e',
+
+the stance joints' accelerations follow from the constraint, lambda from the three
+unactuated (base) rows of M qdd + h = S^T tau + J_c^T lambda + J_hip^T F_known, and the six
+joint torques from the other rows: the stance hip torque is what holds the trunk upright
+(it reacts on the trunk), the stance ankle torque what puts the centre of pressure
+x_cop = x_ankle + (lambda_3 - z_ankle lambda_1) / lambda_2. lambda is affine in the hip's
+horizontal acceleration, so the controller picks the one nearest its demand that keeps the
+predicted CoP within the sole (`cop_margin` from heel and toe) and |F_x| <= friction F_z:
+the ankle torque is limited, the hip yields (reported as `cop_limited`).
+
+The plant differs: its feet stand on compliant Hunt-Crossley contacts (they sink about
+1.5 mm, may roll onto heel or toe, slip), double support carries load on both feet while the
+controller models one, and the torques come from muscles whose forces lag their
+references. Feedback on the measured 9-dof state (the base and the measured stance ankle
+position) absorbs this; the predicted ground wrench is recorded next to the plant's.
+
+Gait (`trajectory`): the hip follows the plan at height hip_height above the ankle
+(ankle_height above the ground), the swing ankle a minimum-jerk path with a clearance bump
+from its lift-off point to the next foothold, the feet flat, the trunk upright. Steps switch
+on contact: after mid-swing a swing-foot normal force above `touchdown_force` makes that
+foot the stance foot (the old one lifts off along the next swing path); a foot not yet down
+at the planned end keeps descending at `landing_speed`. The foothold of a swing follows the
+capture point while the swing is in its first 60 %: shift = capture_gain ((x - x_plan) +
+(v - v_plan) / omega), omega = sqrt(g / z_hip), within +-max_step_shift.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .biped import GRAVITY, POINT_INDEX, _bias_forces, _frames, _mass_matrix, _point, _point_bias_acceleration, _point_jacobian, BipedParameters
+from .distribution import A3, PINV3, PRETENSION3, R3, DistributionParameters, _split3, distributor3
+from .jit import kernel
+from .kinematics import A_LENGTH, B_LENGTH, Phase, _joint_reference, chain
+from .layout import Field, Layout
+from .muscles import MUSCLES, REST_LENGTH, MuscleParameters, _forces, _joint_side, _static, moment_arms
+from .trajectory import CLEARANCE, HIP_HEIGHT, N_STEPS, STEP_LENGTH, STEP_PERIOD, GaitParameters, _foot_path, _hip
+
+JOINT_NAMES = ("hip", "knee", "ankle")
+
+
+@dataclass(frozen=True)
+class BipedControlParameters:
+    """Gains and limits of the biped controller (see the module docstring), SI units."""
+
+    kp_base: float = 100.0
+    """Hip position gain (1/s^2)."""
+    kd_base: float = 20.0
+    """Hip velocity gain (1/s)."""
+    kp_pitch: float = 200.0
+    """Trunk pitch gain (1/s^2)."""
+    kd_pitch: float = 30.0
+    """Trunk pitch rate gain (1/s)."""
+    kp_joint: float = 400.0
+    """Swing-leg joint gain (1/s^2)."""
+    kd_joint: float = 40.0
+    """Swing-leg joint rate gain (1/s)."""
+    cop_margin: float = 0.01
+    """Distance the predicted centre of pressure keeps from heel and toe (m)."""
+    friction: float = 0.6
+    """Friction the controller may ask of the ground, |F_x| / F_z (below the contact's mu 0.8)."""
+    double_support: float = 0.1
+    """Duration of the double support at the start of each step (s): both feet held, the
+    load moving from the trailing to the leading foot."""
+    foot_stiffness: float = 300.0
+    """Ankle torque per rad of a held foot's roll (N m/rad): the model holds the foot flat,
+    the compliant contact lets it roll; this turns it back."""
+    foot_damping: float = 1.0
+    """Ankle torque per rad/s of a held foot's roll (N m s/rad); the foot's small inertia
+    (1.5e-3 kg m^2 about the ankle) sampled at 1 ms bounds it (h b / I < 2)."""
+    touchdown_force: float = 20.0
+    """Swing-foot normal force that ends a swing after mid-swing (N)."""
+    capture_gain: float = 1.0
+    """Foothold shift per metre of capture-point error (1)."""
+    max_step_shift: float = 0.05
+    """Largest foothold shift from the plan (m)."""
+    landing_speed: float = 0.05
+    """Descent of a swing foot not down at the planned end of its step (m/s)."""
+    rate_step: float = 1e-3
+    """Central-difference step of the feedforward force rate (s)."""
+    distribution: DistributionParameters = field(default_factory=DistributionParameters)
+    muscle: MuscleParameters = field(default_factory=MuscleParameters)
+
+
+GAINS = Layout([Field(name, unit) for name, unit in (
+    ("kp_base", "1/s^2"), ("kd_base", "1/s"), ("kp_pitch", "1/s^2"), ("kd_pitch", "1/s"), ("kp_joint", "1/s^2"),
+    ("kd_joint", "1/s"), ("cop_margin", "m"), ("friction", "1"), ("double_support", "s"), ("foot_stiffness", "N m/rad"), ("foot_damping", "N m s/rad"), ("touchdown_force", "N"), ("capture_gain", "1"),
+    ("max_step_shift", "m"), ("landing_speed", "m/s"), ("rate_step", "s"), ("ankle_height", "m"))])
+"""Layout of the packed gains (`BipedControlParameters` and the foot's ankle height)."""
+KP_BASE, KD_BASE, KP_PITCH, KD_PITCH, KP_JOINT, KD_JOINT, COP_MARGIN, FRICTION, DOUBLE_SUPPORT, FOOT_STIFFNESS, FOOT_DAMPING, TOUCHDOWN, CAPTURE_GAIN, \
+    MAX_SHIFT, LANDING_SPEED, RATE_STEP, ANKLE_HEIGHT = (GAINS.offset(n) for n in GAINS.names)
+
+STATE = Layout([Field("step", "1"), Field("stance_leg", "1"), Field("step_start", "s"), Field("lift_off_x", "m"),
+                Field("foothold", "m"), Field("trail_load", "1")])
+"""The controller's memory: step index, stance leg (0 left, 1 right), start time of the
+step, where the swing foot lifted off and where it is to land (ankle x, world), and the
+trailing foot's share of the measured load when the double support began."""
+STEP, STANCE, STEP_START, LIFT_OFF_X, FOOTHOLD, TRAIL_LOAD = (STATE.offset(n) for n in STATE.names)
+
+ROBOT = Layout([
+    Field("hip_x_planned", "m"), Field("hip_z_planned", "m"), Field("pitch_planned", "rad"),
+    Field("swing_x_planned", "m", description="swing ankle target"), Field("swing_z_planned", "m"),
+    Field("grf_x_predicted", "N", description="stance foot's ground force, controller's model"),
+    Field("grf_z_predicted", "N"), Field("cop_predicted", "m", description="centre of pressure, world x"),
+    Field("friction_predicted", "1", description="|F_x| / F_z asked of the stance foot"),
+    Field("cop_limited", "1", description="1 when the hip's acceleration was cut to keep CoP and friction"),
+    Field("stance_leg", "1"), Field("step", "1"), Field("foothold", "m", description="next foothold, ankle x"),
+    Field("double_support", "1", description="1 while both feet are held"),
+])
+"""Layout of the robot-level command row."""
+ROBOT_SIZE = ROBOT.size
+HIP_PLANNED, PITCH_PLANNED, SWING_PLANNED, GRF_PREDICTED, COP_PREDICTED, FRICTION_PREDICTED, COP_LIMITED, \
+    STANCE_OUT, STEP_OUT, FOOTHOLD_OUT, DOUBLE_OUT = (ROBOT.offset(n) for n in (
+        "hip_x_planned", "pitch_planned", "swing_x_planned", "grf_x_predicted", "cop_predicted",
+        "friction_predicted", "cop_limited", "stance_leg", "step", "foothold", "double_support"))
+
+LEG = Layout([
+    *[Field(f"q_{j}_planned", "rad") for j in JOINT_NAMES],
+    *[Field(f"qd_{j}_planned", "rad/s") for j in JOINT_NAMES],
+    *[Field(f"tau_{j}", "N.m", description="asked joint torque") for j in JOINT_NAMES],
+    *[Field(f"T{i}", "N.m", description="muscle torque") for i in range(1, 6)],
+    Field("f_ref", "N", labels=MUSCLES), Field("x_ref", "m", labels=MUSCLES), Field("v_ref", "m/s", labels=MUSCLES),
+    Field("torque_error", "N.m", description="asked minus deliverable joint torque"),
+    Field("over_stretch", "1", labels=MUSCLES), Field("phase", "1", description="1 stance, 0 swing"),
+])
+"""Layout of one leg's command row."""
+Q_PLANNED, QD_PLANNED, TAU, T_MUSCLE, F_REF, X_REF, V_REF, TORQUE_ERROR, OVER_STRETCH, PHASE = (LEG.offset(n) for n in (
+    "q_hip_planned", "qd_hip_planned", "tau_hip", "T1", "f_ref", "x_ref", "v_ref", "torque_error", "over_stretch",
+    "phase"))
+
+ANKLES = (POINT_INDEX["ankle_L"], POINT_INDEX["ankle_R"])
+ANKLE_L, ANKLE_R = ANKLES
+HEEL_L, TOE_L, HEEL_R, TOE_R = (POINT_INDEX[n] for n in ("heel_L", "toe_L", "heel_R", "toe_R"))
+
+
+class BipedController:
+    """The controller of the biped walking `gait` (see the module docstring).
+    `known_force(t)` (N, world) is the push on the hip it compensates through J^T F."""
+
+    def __init__(self, biped: BipedParameters, gait: GaitParameters,
+                 control: BipedControlParameters = BipedControlParameters(),
+                 known_force: Callable[[float], tuple[float, float]] | None = None) -> None:
+        self.biped, self.gait, self.control = biped, gait, control
+        self.known_force = known_force or (lambda t: (0.0, 0.0))
+        values = {n: getattr(control, n) for n in GAINS.names if n != "ankle_height"}
+        self._gains = GAINS.pack({**values, "ankle_height": biped.ankle_height})
+        self._chains = np.stack([chain(biped.leg, Phase.STANCE).packed, chain(biped.leg, Phase.SWING).packed])
+        self._distribution = distributor3(biped.leg, control.distribution)
+        self._M = moment_arms(biped.leg.r)
+        self.state = np.zeros(STATE.size)
+        self.state[LIFT_OFF_X] = -gait.step_length
+        self.state[FOOTHOLD] = gait.step_length
+        self.state[TRAIL_LOAD] = 0.5  # both feet start equally loaded
+
+    def initial_state(self, penetration: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd) of the plan at t = 0: hip on its path, trunk upright, both feet flat on
+        their footholds (left at 0, right at -step_length), sunk `penetration` (m)."""
+        q, qd, qdd, robot = np.zeros(9), np.zeros(9), np.zeros(9), np.zeros(ROBOT.size)
+        _desired(self._chains, self.gait.packed, self._gains, self.state, 0.0, 0.0, self.biped.ankle_height,
+                 q, qd, qdd, robot)
+        q[1] -= penetration
+        return q, qd
+
+    def commands_into(self, t: float, q: np.ndarray, qd: np.ndarray, normal_force: np.ndarray,
+                      known_force: tuple[float, float], robot: np.ndarray, legs: np.ndarray) -> None:
+        """Commands at time t (s) from the measured state q, qd (9) and the feet's normal
+        forces (N, left and right): the robot row (layout ROBOT) and one row per leg
+        (layout LEG) under the known force (N) on the hip. Switches steps on contact."""
+        _commands(self.biped.packed, self._chains, self.gait.packed, self._gains, self.control.muscle.packed,
+                  self._distribution, self._M, self.state, t, q, qd, float(normal_force[0]), float(normal_force[1]),
+                  float(known_force[0]), float(known_force[1]), robot, legs)
+
+
+# -- kernels ---------------------------------------------------------------------------------
+
+
+@kernel
+def _reach(c: np.ndarray, x: float, z: float) -> tuple[float, float]:
+    """(x, z) (m) pulled inside the chain's reach (99.5 % of the stretched leg)."""
+    d, top = math.hypot(x, z), 0.995 * (c[A_LENGTH] + c[B_LENGTH])
+    return (x, z) if d <= top else (x * top / d, z * top / d)
+
+
+@kernel
+def _timing(g, k_, state, t) -> tuple[float, float, float, float]:
+    """(start, planned end of the swing (s), trailing foot's load weight in double support
+    (0 in single support), swing progress) of the running step at time t (s)."""
+    T, t0 = g[STEP_PERIOD], state[STEP_START]
+    t_swing = t0 + k_[DOUBLE_SUPPORT]
+    t_end = max((state[STEP] + 1) * T, t_swing + 0.5 * (T - k_[DOUBLE_SUPPORT]))
+    sigma = (t - t0) / k_[DOUBLE_SUPPORT] if k_[DOUBLE_SUPPORT] > 0 else 1.0
+    w_trail = 0.0 if sigma >= 1.0 else state[TRAIL_LOAD] * (1.0 - sigma * sigma * (3.0 - 2.0 * sigma))  # smoothstep
+    return t_swing, t_end, w_trail, (t - t_swing) / (t_end - t_swing)
+
+
+@kernel
+def _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot) -> None:
+    """Desired q, qd, qdd (9) at time t (s) for the stance ankle at (ankle_x, ankle_z) (m):
+    hip on the plan, trunk upright, stance leg by inverse kinematics from its ankle, swing
+    leg from the hip to its ankle target; both feet flat. Writes the planned points to robot."""
+    stance = int(state[STANCE])
+    h = _hip(g, t)
+    hx, hz, hvx, hax = h[0], h[1] + k_[ANKLE_HEIGHT], h[2], h[4]
+    t_swing, t_end, _, _ = _timing(g, k_, state, t)
+    f = _foot_path(g, t, t_swing, t_end - t_swing, state[LIFT_OFF_X], state[FOOTHOLD])
+    fz = f[1] + k_[ANKLE_HEIGHT] - k_[LANDING_SPEED] * max(t - t_end, 0.0)
+    q[0], q[1], q[2] = hx, hz, 0.0
+    qd[0], qd[1], qd[2] = hvx, 0.0, 0.0
+    qdd[0], qdd[1], qdd[2] = hax, 0.0, 0.0
+    robot[HIP_PLANNED], robot[HIP_PLANNED + 1], robot[PITCH_PLANNED] = hx, hz, 0.0
+    robot[SWING_PLANNED], robot[SWING_PLANNED + 1] = f[0], fz
+    for leg in range(2):
+        j = 3 + 3 * leg
+        if leg == stance:  # chain from the ankle: (ankle, knee)
+            c = chains[0]
+            x, z = _reach(c, hx - ankle_x, hz - ankle_z)
+            a, ad, add, _ = _joint_reference(c, (x, z), (hvx, 0.0), (hax, 0.0))
+            q[j + 2], q[j + 1], q[j] = a[0], a[1], math.pi / 2 - a[0] - a[1]
+            qd[j + 2], qd[j + 1], qd[j] = ad[0], ad[1], -(ad[0] + ad[1])
+            qdd[j + 2], qdd[j + 1], qdd[j] = add[0], add[1], -(add[0] + add[1])
+        else:  # chain from the hip: (hip, knee)
+            c = chains[1]
+            x, z = _reach(c, f[0] - hx, fz - hz)
+            a, ad, add, _ = _joint_reference(c, (x, z), (f[2] - hvx, f[3]), (f[4] - hax, f[5]))
+            q[j], q[j + 1], q[j + 2] = a[0], a[1], math.pi / 2 - a[0] - a[1]
+            qd[j], qd[j + 1], qd[j + 2] = ad[0], ad[1], -(ad[0] + ad[1])
+            qdd[j], qdd[j + 1], qdd[j + 2] = add[0], add[1], -(add[0] + add[1])
+
+
+@kernel
+def _solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with A x = b for a 3x3 A (Cramer's rule)."""
+    c0 = (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1], A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2], A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    det = A[0, 0] * c0[0] + A[0, 1] * c0[1] + A[0, 2] * c0[2]
+    x = np.empty(3)
+    for i in range(3):
+        B = A.copy()
+        B[:, i] = b
+        x[i] = (B[0, 0] * (B[1, 1] * B[2, 2] - B[1, 2] * B[2, 1]) - B[0, 1] * (B[1, 0] * B[2, 2] - B[1, 2] * B[2, 0])
+                + B[0, 2] * (B[1, 0] * B[2, 1] - B[1, 1] * B[2, 0])) / det
+    return x
+
+
+@kernel
+def _foot_constraint(p, frame, s, qd, leg, Jc, bc) -> None:
+    """Rows of J_c (3 x 9) and Jdot_c qd (3) holding `leg`'s foot: ankle position, foot angle."""
+    k = ANKLES[leg]
+    Ja = np.empty((2, 9))
+    _point_jacobian(p, frame, s, k, Ja)
+    Jc[:, :] = 0.0
+    Jc[0:2] = Ja
+    j = 3 + 3 * leg
+    Jc[2, 2] = Jc[2, j] = Jc[2, j + 1] = Jc[2, j + 2] = -1.0  # foot angle pi/2 - pitch - hip - knee - ankle
+    bc[0], bc[1] = _point_bias_acceleration(p, frame, s, qd, k)
+    bc[2] = 0.0
+
+
+@kernel
+def _constrained(M, h, Jc, bc, stance, w_trail, qdd_base, qdd_swing, fx, fz, qdd, lam, tau) -> None:
+    """Feet-fixed inverse dynamics. Jc, bc: rows 0-2 the stance foot, 3-5 the other one.
+    qdd (9) from the base accelerations and J_c qdd = -bc of every held foot (the other leg
+    takes qdd_swing in single support, w_trail = 0); lam (6: stance foot, other foot) from
+    the base rows of M qdd + h = S^T tau + J_c^T lam + J_hip^T (fx, fz), split in double
+    support by the weighted least norm with weights (1 - w_trail, w_trail); tau (6) from
+    the joint rows."""
+    qdd[:] = 0.0
+    qdd[0:3] = qdd_base
+    double = w_trail > 0.0
+    for foot in range(2 if double else 1):
+        leg = stance if foot == 0 else 1 - stance
+        j = 3 + 3 * leg
+        rows = Jc[3 * foot:3 * foot + 3]
+        qdd[j:j + 3] = _solve3(np.ascontiguousarray(rows[:, j:j + 3]), -bc[3 * foot:3 * foot + 3] - rows[:, 0:3] @ qdd_base)
+    if not double:
+        j = 3 + 3 * (1 - stance)
+        qdd[j:j + 3] = qdd_swing
+    r = M @ qdd + h
+    r[0] -= fx
+    r[1] -= fz
+    lam[:] = 0.0
+    if double:  # lam = W A^T (A W A^T)^-1 r_b, A = J_c,base^T (3 x 6)
+        A = np.ascontiguousarray(Jc[:, 0:3].T)
+        w = np.empty(6)
+        w[0:3], w[3:6] = max(1.0 - w_trail, 1e-6), max(w_trail, 1e-6)
+        AW = A * w
+        lam[:] = AW.T @ _solve3(AW @ A.T, r[0:3])
+    else:
+        lam[0:3] = _solve3(np.ascontiguousarray(Jc[0:3, 0:3].T), r[0:3])
+    tau[:] = r[3:] - Jc[:, 3:].T @ lam
+
+
+@kernel
+def _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz, tau, lam, limit):
+    """Joint torques tau (6, N m) and the feet's ground wrenches lam (6: stance foot, other
+    foot, each (F_x, F_z, couple) at the ankle) for the desired base and swing
+    accelerations, single (w_trail = 0) or double support. With `limit` (single support),
+    the hip's horizontal acceleration is moved (least) so that the predicted CoP stays
+    `cop_margin` inside the sole and |F_x| <= friction F_z. Returns (net CoP x (m), 1.0 if
+    limited else 0.0)."""
+    frame, s = np.empty((9, 3)), np.empty((9, 3))
+    _frames(p, q, frame, s)
+    M, h, acc = np.zeros((9, 9)), np.empty(9), np.empty((9, 3))
+    _mass_matrix(p, frame, s, M)
+    _bias_forces(p, frame, s, qd, p[GRAVITY], acc, h)
+    Jc, bc = np.zeros((6, 9)), np.zeros(6)
+    _foot_constraint(p, frame, s, qd, stance, Jc[0:3], bc[0:3])
+    _foot_constraint(p, frame, s, qd, 1 - stance, Jc[3:6], bc[3:6])
+    xa, za = _point(p, frame, ANKLES[stance])
+    qdd = np.empty(9)
+    _constrained(M, h, Jc, bc, stance, w_trail, qdd_base, qdd_swing, fx, fz, qdd, lam, tau)
+    limited = 0.0
+    if limit and w_trail == 0.0:
+        heel = _point(p, frame, HEEL_L if stance == 0 else HEEL_R)[0] + k_[COP_MARGIN]
+        toe = _point(p, frame, TOE_L if stance == 0 else TOE_R)[0] - k_[COP_MARGIN]
+        lam1, tau1 = np.empty(6), np.empty(6)
+        shifted = qdd_base.copy()
+        shifted[0] += 1.0
+        _constrained(M, h, Jc, bc, stance, 0.0, shifted, qdd_swing, fx, fz, qdd, lam1, tau1)
+        dl = lam1 - lam
+        mu = k_[FRICTION]
+        lo, hi = -math.inf, math.inf
+        # each constraint a0 + a1 u <= 0 on the change u of the horizontal acceleration
+        for which in range(4):
+            if which == 0:  # CoP <= toe
+                a0, a1 = lam[2] - za * lam[0] - (toe - xa) * lam[1], dl[2] - za * dl[0] - (toe - xa) * dl[1]
+            elif which == 1:  # CoP >= heel
+                a0, a1 = -(lam[2] - za * lam[0] - (heel - xa) * lam[1]), -(dl[2] - za * dl[0] - (heel - xa) * dl[1])
+            elif which == 2:  # F_x <= mu F_z
+                a0, a1 = lam[0] - mu * lam[1], dl[0] - mu * dl[1]
+            else:  # -F_x <= mu F_z
+                a0, a1 = -lam[0] - mu * lam[1], -dl[0] - mu * dl[1]
+            lo_new, hi_new = lo, hi
+            if a1 > 1e-12:
+                hi_new = min(hi, -a0 / a1)
+            elif a1 < -1e-12:
+                lo_new = max(lo, -a0 / a1)
+            if lo_new <= hi_new:  # the CoP bounds (first) win over friction
+                lo, hi = lo_new, hi_new
+        u = min(max(0.0, lo), hi)
+        if u != 0.0:
+            limited = 1.0
+            shifted[0] = qdd_base[0] + u
+            _constrained(M, h, Jc, bc, stance, 0.0, shifted, qdd_swing, fx, fz, qdd, lam, tau)
+    moment, vertical = 0.0, 0.0
+    for foot in range(2):
+        xf, zf = _point(p, frame, ANKLES[stance if foot == 0 else 1 - stance])
+        l0, l1, l2 = lam[3 * foot], lam[3 * foot + 1], lam[3 * foot + 2]
+        moment += xf * l1 + l2 - zf * l0
+        vertical += l1
+    cop = moment / vertical if vertical > 1e-9 else math.nan
+    return cop, limited
+
+
+@kernel
+def _feedforward_forces(p, chains, g, k_, d, state, t, ankle_x, ankle_z, stance, fx, fz, forces) -> None:
+    """Muscle forces (N, 2 x 9) of the plan alone at time t (s): computed torque at the
+    desired state and accelerations, no feedback, no CoP limit."""
+    q, qd, qdd, robot = np.empty(9), np.empty(9), np.empty(9), np.empty(ROBOT_SIZE)
+    _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot)
+    w_trail = _timing(g, k_, state, t)[2]
+    tau, lam, T = np.empty(6), np.empty(6), np.empty(5)
+    sw = 3 + 3 * (1 - stance)
+    _computed_torque(p, k_, q, qd, stance, w_trail, qdd[0:3].copy(), qdd[sw:sw + 3].copy(), fx, fz, tau, lam, False)
+    for leg in range(2):
+        _split3(d, tau[3 * leg], tau[3 * leg + 1], tau[3 * leg + 2], T)
+        _forces(T, d[R3], d[PRETENSION3:], forces[leg])
+
+
+@kernel
+def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, fz, robot, legs) -> None:
+    """Every output of one control step (module docstring) into robot (ROBOT) and legs
+    (2 x LEG); steps switch on contact first (state, layout STATE)."""
+    L = g[STEP_LENGTH]
+    stance = int(state[STANCE])
+    swing = 1 - stance
+    k = int(state[STEP])
+    progress = _timing(g, k_, state, t)[3]
+    normal = n_right if swing == 1 else n_left
+    frame, s = np.empty((9, 3)), np.empty((9, 3))
+    _frames(p, q, frame, s)
+    if k < g[N_STEPS] - 1 and progress > 0.5 and normal > k_[TOUCHDOWN]:
+        state[STEP], state[STANCE], state[STEP_START] = k + 1, swing, t
+        state[TRAIL_LOAD] = (n_right + n_left - normal) / (n_right + n_left)
+        state[LIFT_OFF_X] = _point(p, frame, ANKLES[stance])[0]
+        state[FOOTHOLD] = (k + 2) * L
+        stance, swing, k = swing, stance, k + 1
+    t_swing, t_end, w_trail, progress = _timing(g, k_, state, t)
+    h = _hip(g, t)
+    if progress < 0.6:  # capture point: step where the body will come to rest
+        omega = math.sqrt(p[GRAVITY] / max(q[1], 0.1))
+        shift = k_[CAPTURE_GAIN] * ((q[0] - h[0]) + (qd[0] - h[2]) / omega)
+        state[FOOTHOLD] = (k + 1) * L + min(max(shift, -k_[MAX_SHIFT]), k_[MAX_SHIFT])
+    ankle_x, ankle_z = _point(p, frame, ANKLES[stance])
+    q_d, qd_d, qdd_d = np.empty(9), np.empty(9), np.empty(9)
+    _desired(chains, g, k_, state, t, ankle_x, ankle_z, q_d, qd_d, qdd_d, robot)
+    qdd_base = np.empty(3)
+    for i in range(2):
+        qdd_base[i] = qdd_d[i] + k_[KP_BASE] * (q_d[i] - q[i]) + k_[KD_BASE] * (qd_d[i] - qd[i])
+    qdd_base[2] = k_[KP_PITCH] * (q_d[2] - q[2]) + k_[KD_PITCH] * (qd_d[2] - qd[2])
+    sw = 3 + 3 * swing
+    qdd_swing = np.empty(3)
+    for i in range(3):
+        qdd_swing[i] = qdd_d[sw + i] + k_[KP_JOINT] * (q_d[sw + i] - q[sw + i]) + k_[KD_JOINT] * (qd_d[sw + i] - qd[sw + i])
+    tau, lam = np.empty(6), np.empty(6)
+    cop, limited = _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz, tau, lam, True)
+    for leg in range(2):  # a held foot that rolls on the compliant contact is turned back flat by its ankle
+        if leg == stance or w_trail > 0.0:
+            j = 3 + 3 * leg
+            roll = math.pi / 2 - q[2] - q[j] - q[j + 1] - q[j + 2]
+            tau[3 * leg + 2] += k_[FOOT_STIFFNESS] * roll - k_[FOOT_DAMPING] * (qd[2] + qd[j] + qd[j + 1] + qd[j + 2])
+    robot[GRF_PREDICTED], robot[GRF_PREDICTED + 1] = lam[0] + lam[3], lam[1] + lam[4]
+    robot[COP_PREDICTED] = cop
+    robot[FRICTION_PREDICTED] = abs(lam[0]) / lam[1] if lam[1] > 1e-9 else math.inf
+    robot[COP_LIMITED], robot[STANCE_OUT], robot[STEP_OUT], robot[FOOTHOLD_OUT] = limited, stance, k, state[FOOTHOLD]
+    robot[DOUBLE_OUT] = 1.0 if w_trail > 0.0 else 0.0
+    dt = k_[RATE_STEP]
+    ahead, behind = np.empty((2, 9)), np.empty((2, 9))
+    _feedforward_forces(p, chains, g, k_, d, state, t + dt, ankle_x, ankle_z, stance, fx, fz, ahead)
+    _feedforward_forces(p, chains, g, k_, d, state, t - dt, ankle_x, ankle_z, stance, fx, fz, behind)
+    A = d[A3:PINV3].reshape(3, 5)
+    for leg in range(2):
+        row = legs[leg]
+        j = 3 + 3 * leg
+        for i in range(3):
+            row[Q_PLANNED + i], row[QD_PLANNED + i], row[TAU + i] = q_d[j + i], qd_d[j + i], tau[3 * leg + i]
+        Tm, f = row[T_MUSCLE:T_MUSCLE + 5], row[F_REF:F_REF + 9]
+        _split3(d, tau[3 * leg], tau[3 * leg + 1], tau[3 * leg + 2], Tm)
+        _forces(Tm, d[R3], d[PRETENSION3:], f)
+        err = 0.0
+        for i in range(3):
+            e = A[i, 0] * Tm[0] + A[i, 1] * Tm[1] + A[i, 2] * Tm[2] + A[i, 3] * Tm[3] + A[i, 4] * Tm[4] - tau[3 * leg + i]
+            err += e * e
+        row[TORQUE_ERROR] = math.sqrt(err)
+        row[PHASE] = 1.0 if leg == stance or w_trail > 0.0 else 0.0
+        qleg, qdleg = q[j:j + 3], qd[j:j + 3]
+        for m in range(9):
+            stretch, total, compliance = _static(f[m], mp)
+            row[X_REF + m] = _joint_side(M, qleg, m) + total
+            row[V_REF + m] = _joint_side(M, qdleg, m) + compliance * (ahead[leg, m] - behind[leg, m]) / (2 * dt)
+            row[OVER_STRETCH + m] = 1.0 if stretch > mp[REST_LENGTH] else 0.0
