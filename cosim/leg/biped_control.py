@@ -75,7 +75,7 @@ class BipedControlParameters:
     """Distance the predicted centre of pressure keeps from heel and toe (m)."""
     friction: float = 0.6
     """Friction the controller may ask of the ground, |F_x| / F_z (below the contact's mu 0.8)."""
-    double_support: float = 0.1
+    double_support: float = 0.05
     """Duration of the double support at the start of each step (s): both feet held, the
     load moving from the trailing to the leading foot."""
     foot_stiffness: float = 300.0
@@ -93,6 +93,10 @@ class BipedControlParameters:
     landing_speed: float = 0.05
     """Descent of a swing foot not down at the planned end of its step (m/s)."""
     rate_step: float = 1e-3
+    stance_offset: float = 0.015
+    """Footholds sit this far behind the plan's x = k L (m), so that the body passes over
+    the middle of the sole (heel 0.04 m behind, toe 0.10 m ahead of the ankle), within the
+    reach and the ankle's 20 deg of dorsiflexion of the trailing leg."""
     """Central-difference step of the feedforward force rate (s)."""
     distribution: DistributionParameters = field(default_factory=DistributionParameters)
     muscle: MuscleParameters = field(default_factory=MuscleParameters)
@@ -101,17 +105,19 @@ class BipedControlParameters:
 GAINS = Layout([Field(name, unit) for name, unit in (
     ("kp_base", "1/s^2"), ("kd_base", "1/s"), ("kp_pitch", "1/s^2"), ("kd_pitch", "1/s"), ("kp_joint", "1/s^2"),
     ("kd_joint", "1/s"), ("cop_margin", "m"), ("friction", "1"), ("double_support", "s"), ("foot_stiffness", "N m/rad"), ("foot_damping", "N m s/rad"), ("touchdown_force", "N"), ("capture_gain", "1"),
-    ("max_step_shift", "m"), ("landing_speed", "m/s"), ("rate_step", "s"), ("ankle_height", "m"))])
+    ("max_step_shift", "m"), ("landing_speed", "m/s"), ("rate_step", "s"), ("stance_offset", "m"), ("ankle_height", "m"))])
 """Layout of the packed gains (`BipedControlParameters` and the foot's ankle height)."""
 KP_BASE, KD_BASE, KP_PITCH, KD_PITCH, KP_JOINT, KD_JOINT, COP_MARGIN, FRICTION, DOUBLE_SUPPORT, FOOT_STIFFNESS, FOOT_DAMPING, TOUCHDOWN, CAPTURE_GAIN, \
-    MAX_SHIFT, LANDING_SPEED, RATE_STEP, ANKLE_HEIGHT = (GAINS.offset(n) for n in GAINS.names)
+    MAX_SHIFT, LANDING_SPEED, RATE_STEP, STANCE_OFFSET, ANKLE_HEIGHT = (GAINS.offset(n) for n in GAINS.names)
 
 STATE = Layout([Field("step", "1"), Field("stance_leg", "1"), Field("step_start", "s"), Field("lift_off_x", "m"),
-                Field("foothold", "m"), Field("trail_load", "1")])
+                Field("foothold", "m"), Field("trail_load", "1"), Field("double", "1"), Field("swing_start", "s")])
 """The controller's memory: step index, stance leg (0 left, 1 right), start time of the
-step, where the swing foot lifted off and where it is to land (ankle x, world), and the
-trailing foot's share of the measured load when the double support began."""
-STEP, STANCE, STEP_START, LIFT_OFF_X, FOOTHOLD, TRAIL_LOAD = (STATE.offset(n) for n in STATE.names)
+step (touchdown), where the swing foot lifted off and where it is to land (ankle x, world),
+the trailing foot's share of the measured load when the double support began, 1 during the
+double support, and the time the trailing foot lifted off (the swing's start)."""
+STEP, STANCE, STEP_START, LIFT_OFF_X, FOOTHOLD, TRAIL_LOAD, DOUBLE, SWING_START = (
+    STATE.offset(n) for n in STATE.names)
 
 ROBOT = Layout([
     Field("hip_x_planned", "m"), Field("hip_z_planned", "m"), Field("pitch_planned", "rad"),
@@ -158,21 +164,26 @@ class BipedController:
                  known_force: Callable[[float], tuple[float, float]] | None = None) -> None:
         self.biped, self.gait, self.control = biped, gait, control
         self.known_force = known_force or (lambda t: (0.0, 0.0))
-        values = {n: getattr(control, n) for n in GAINS.names if n != "ankle_height"}
-        self._gains = GAINS.pack({**values, "ankle_height": biped.ankle_height})
+        self._gains = GAINS.pack({n: biped.ankle_height if n == "ankle_height" else getattr(control, n)
+                                  for n in GAINS.names})
         self._chains = np.stack([chain(biped.leg, Phase.STANCE).packed, chain(biped.leg, Phase.SWING).packed])
         self._distribution = distributor3(biped.leg, control.distribution)
         self._M = moment_arms(biped.leg.r)
         self.state = np.zeros(STATE.size)
-        self.state[LIFT_OFF_X] = -gait.step_length
-        self.state[FOOTHOLD] = gait.step_length
+        c = control.stance_offset
+        self.state[LIFT_OFF_X] = -gait.step_length - c
+        self.state[FOOTHOLD] = gait.step_length - c
         self.state[TRAIL_LOAD] = 0.5  # both feet start equally loaded
+        self.state[DOUBLE] = 1.0
+        self.state[SWING_START] = control.double_support
 
     def initial_state(self, penetration: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) of the plan at t = 0: hip on its path, trunk upright, both feet flat on
-        their footholds (left at 0, right at -step_length), sunk `penetration` (m)."""
+        their footholds (left at -c, right at -step_length - c, c = stance_offset), sunk
+        `penetration` (m)."""
         q, qd, qdd, robot = np.zeros(9), np.zeros(9), np.zeros(9), np.zeros(ROBOT.size)
-        _desired(self._chains, self.gait.packed, self._gains, self.state, 0.0, 0.0, self.biped.ankle_height,
+        _desired(self._chains, self.gait.packed, self._gains, self.state, 0.0, -self._gains[STANCE_OFFSET],
+                 self.biped.ankle_height,
                  q, qd, qdd, robot)
         q[1] -= penetration
         return q, qd
@@ -201,11 +212,12 @@ def _reach(c: np.ndarray, x: float, z: float) -> tuple[float, float]:
 def _timing(g, k_, state, t) -> tuple[float, float, float, float]:
     """(start, planned end of the swing (s), trailing foot's load weight in double support
     (0 in single support), swing progress) of the running step at time t (s)."""
-    T, t0 = g[STEP_PERIOD], state[STEP_START]
-    t_swing = t0 + k_[DOUBLE_SUPPORT]
+    T, t0, t_swing = g[STEP_PERIOD], state[STEP_START], state[SWING_START]
     t_end = max((state[STEP] + 1) * T, t_swing + 0.5 * (T - k_[DOUBLE_SUPPORT]))
-    sigma = (t - t0) / k_[DOUBLE_SUPPORT] if k_[DOUBLE_SUPPORT] > 0 else 1.0
-    w_trail = 0.0 if sigma >= 1.0 else state[TRAIL_LOAD] * (1.0 - sigma * sigma * (3.0 - 2.0 * sigma))  # smoothstep
+    w_trail = 0.0
+    if state[DOUBLE] > 0.0:
+        sigma = min((t - t0) / k_[DOUBLE_SUPPORT], 1.0) if k_[DOUBLE_SUPPORT] > 0 else 1.0
+        w_trail = max(state[TRAIL_LOAD] * (1.0 - sigma * sigma * (3.0 - 2.0 * sigma)), 1e-3)  # smoothstep
     return t_swing, t_end, w_trail, (t - t_swing) / (t_end - t_swing)
 
 
@@ -394,18 +406,23 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
     normal = n_right if swing == 1 else n_left
     frame, s = np.empty((9, 3)), np.empty((9, 3))
     _frames(p, q, frame, s)
-    if k < g[N_STEPS] - 1 and progress > 0.5 and normal > k_[TOUCHDOWN]:
+    if state[DOUBLE] == 0.0 and k < g[N_STEPS] - 1 and progress > 0.5 and normal > k_[TOUCHDOWN]:  # touchdown
         state[STEP], state[STANCE], state[STEP_START] = k + 1, swing, t
         state[TRAIL_LOAD] = (n_right + n_left - normal) / (n_right + n_left)
         state[LIFT_OFF_X] = _point(p, frame, ANKLES[stance])[0]
-        state[FOOTHOLD] = (k + 2) * L
+        state[FOOTHOLD] = (k + 2) * L - k_[STANCE_OFFSET]
+        state[DOUBLE], state[SWING_START] = 1.0, t + k_[DOUBLE_SUPPORT]
         stance, swing, k = swing, stance, k + 1
+        normal = n_right if swing == 1 else n_left
+    if state[DOUBLE] > 0.0 and (t >= state[STEP_START] + k_[DOUBLE_SUPPORT] or normal < 0.5 * k_[TOUCHDOWN]):
+        state[DOUBLE], state[SWING_START] = 0.0, t  # lift-off: planned, or the load has left the trailing foot
+        state[LIFT_OFF_X] = _point(p, frame, ANKLES[swing])[0]
     t_swing, t_end, w_trail, progress = _timing(g, k_, state, t)
     h = _hip(g, t)
     if progress < 0.6:  # capture point: step where the body will come to rest
         omega = math.sqrt(p[GRAVITY] / max(q[1], 0.1))
         shift = k_[CAPTURE_GAIN] * ((q[0] - h[0]) + (qd[0] - h[2]) / omega)
-        state[FOOTHOLD] = (k + 1) * L + min(max(shift, -k_[MAX_SHIFT]), k_[MAX_SHIFT])
+        state[FOOTHOLD] = (k + 1) * L - k_[STANCE_OFFSET] + min(max(shift, -k_[MAX_SHIFT]), k_[MAX_SHIFT])
     ankle_x, ankle_z = _point(p, frame, ANKLES[stance])
     q_d, qd_d, qdd_d = np.empty(9), np.empty(9), np.empty(9)
     _desired(chains, g, k_, state, t, ankle_x, ankle_z, q_d, qd_d, qdd_d, robot)

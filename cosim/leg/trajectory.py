@@ -5,8 +5,8 @@ foothold x = k L, the other leg swings from foothold k-1 to foothold k+1. Double
 is instantaneous (the phase switch happens at t = k T). The hip moves at the constant
 height H with constant velocity v = L / T, from L/2 behind to L/2 ahead of the stance
 foot; the swing foot covers 2 L in the same T (mean x-velocity 2 v, the paper's ratio)
-on a minimum-jerk profile with a clearance bump, so its velocity and acceleration are
-zero at lift-off and touchdown. The single stance leg of the paper is step 0 alone.
+on a minimum-jerk profile with a clearance bump 16 s^2 (1 - s)^2, so its velocity is zero at
+lift-off and touchdown. The single stance leg of the paper is step 0 alone.
 """
 
 from __future__ import annotations
@@ -114,11 +114,12 @@ def _foot_path(g: np.ndarray, t: float, t0: float, duration: float, x0: float, x
     progress and a clearance bump, resting at either end (s clipped to [0, 1])."""
     T = duration
     s = min(max((t - t0) / T, 0.0), 1.0)
-    # minimum-jerk progress and a bump 64 s^3 (1-s)^3 (peak 1 at s = 1/2), and their
-    # derivatives d/ds, d2/ds2; divided by T, T^2 for d/dt
+    # minimum-jerk progress and a bump 16 s^2 (1-s)^2 (peak 1 at s = 1/2; it rises as s^2,
+    # so the foot clears the ground early), and their derivatives d/ds, d2/ds2; divided by
+    # T, T^2 for d/dt
     prog = (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3)
     u = s * (1 - s)
-    bump = (64 * u**3, 64 * (3 * u**2 * (1 - 2 * s)), 64 * (6 * u * (1 - 2 * s) ** 2 - 6 * u**2))
+    bump = (16 * u**2, 32 * u * (1 - 2 * s), 32 * ((1 - 2 * s) ** 2 - 2 * u))
     L2, c, T2 = x1 - x0, g[CLEARANCE], T**2
     return (x0 + L2 * prog[0], c * bump[0], L2 * prog[1] / T, c * bump[1] / T, L2 * prog[2] / T2, c * bump[2] / T2)
 
