@@ -1,22 +1,25 @@
-# Two legs walking four 0.5 s steps of 0.1 m, all nine muscles per leg, with a 20 N
-# forward push on the hip during the third step (ramped over 20 ms, compensated).
-# Stiff muscle springs (10x the paper's) and 48 V drives, as in stance_push.
+# The biped walk of walking.yaml with an unannounced 35 N forward push on the hip during the
+# fourth step's single support (1.6 s to 1.7 s, 20 ms ramps). The stance foot cannot hold
+# it: the predicted centre of pressure reaches the toe margin (the controller cuts the hip's
+# deceleration there, `cop_limited`), and the next footholds move with the capture point.
 name: walking_push
-description: Two-leg walk, 4 steps, 20 N push from 1.1 s to 1.3 s
+description: Biped walk, 8 steps of 0.08 m, 35 N push from 1.6 s to 1.7 s, held at the toe
 leg: walking
 muscle:
   K: 30000
 motor:
   V_max: 48
 gait:
-  step_length: 0.1
+  step_length: 0.08
+  hip_height: 0.39
   step_period: 0.5
-  n_steps: 4
+  n_steps: 8
 external_forces:
-  - force: [20.0, 0.0]
-    start: 1.1
-    end: 1.3
+  - force: [35.0, 0.0]
+    start: 1.6
+    end: 1.7
     ramp: 0.02
+    compensated: false
 simulation:
   step: 0.001
-  stop_time: 2.0
+  stop_time: 4.0

@@ -29,9 +29,11 @@ position) absorbs this; the predicted ground wrench is recorded next to the plan
 Gait (`trajectory`): the hip follows the plan at height hip_height above the ankle
 (ankle_height above the ground), the swing ankle a minimum-jerk path with a clearance bump
 from its lift-off point to the next foothold, the feet flat, the trunk upright. Steps switch
-on contact: after mid-swing a swing-foot normal force above `touchdown_force` makes that
-foot the stance foot (the old one lifts off along the next swing path); a foot not yet down
-at the planned end keeps descending at `landing_speed`. The foothold of a swing follows the
+on contact: after mid-swing a swing-foot normal force above `touchdown_force`, or any
+contact once the swing is due, makes that foot the stance foot; a foot not yet down at the
+planned end keeps descending at `landing_speed`. Both feet are then held (double support)
+while the load moves to the leading foot; the trailing foot lifts off when its load is gone
+or the double support's time is up. The foothold of a swing follows the
 capture point while the swing is in its first 60 %: shift = capture_gain ((x - x_plan) +
 (v - v_plan) / omega), omega = sqrt(g / z_hip), within +-max_step_shift.
 """
@@ -59,9 +61,9 @@ JOINT_NAMES = ("hip", "knee", "ankle")
 class BipedControlParameters:
     """Gains and limits of the biped controller (see the module docstring), SI units."""
 
-    kp_base: float = 100.0
+    kp_base: float = 400.0
     """Hip position gain (1/s^2)."""
-    kd_base: float = 20.0
+    kd_base: float = 40.0
     """Hip velocity gain (1/s)."""
     kp_pitch: float = 200.0
     """Trunk pitch gain (1/s^2)."""
@@ -105,10 +107,11 @@ class BipedControlParameters:
 GAINS = Layout([Field(name, unit) for name, unit in (
     ("kp_base", "1/s^2"), ("kd_base", "1/s"), ("kp_pitch", "1/s^2"), ("kd_pitch", "1/s"), ("kp_joint", "1/s^2"),
     ("kd_joint", "1/s"), ("cop_margin", "m"), ("friction", "1"), ("double_support", "s"), ("foot_stiffness", "N m/rad"), ("foot_damping", "N m s/rad"), ("touchdown_force", "N"), ("capture_gain", "1"),
-    ("max_step_shift", "m"), ("landing_speed", "m/s"), ("rate_step", "s"), ("stance_offset", "m"), ("ankle_height", "m"))])
-"""Layout of the packed gains (`BipedControlParameters` and the foot's ankle height)."""
+    ("max_step_shift", "m"), ("landing_speed", "m/s"), ("rate_step", "s"), ("stance_offset", "m"), ("ankle_height", "m"), ("ankle_min", "rad"))])
+"""Layout of the packed gains (`BipedControlParameters`, the foot's ankle height, and the
+ankle's range end in dorsiflexion plus 2 deg, where a swing foot stops being kept flat)."""
 KP_BASE, KD_BASE, KP_PITCH, KD_PITCH, KP_JOINT, KD_JOINT, COP_MARGIN, FRICTION, DOUBLE_SUPPORT, FOOT_STIFFNESS, FOOT_DAMPING, TOUCHDOWN, CAPTURE_GAIN, \
-    MAX_SHIFT, LANDING_SPEED, RATE_STEP, STANCE_OFFSET, ANKLE_HEIGHT = (GAINS.offset(n) for n in GAINS.names)
+    MAX_SHIFT, LANDING_SPEED, RATE_STEP, STANCE_OFFSET, ANKLE_HEIGHT, ANKLE_MIN = (GAINS.offset(n) for n in GAINS.names)
 
 STATE = Layout([Field("step", "1"), Field("stance_leg", "1"), Field("step_start", "s"), Field("lift_off_x", "m"),
                 Field("foothold", "m"), Field("trail_load", "1"), Field("double", "1"), Field("swing_start", "s")])
@@ -164,8 +167,8 @@ class BipedController:
                  known_force: Callable[[float], tuple[float, float]] | None = None) -> None:
         self.biped, self.gait, self.control = biped, gait, control
         self.known_force = known_force or (lambda t: (0.0, 0.0))
-        self._gains = GAINS.pack({n: biped.ankle_height if n == "ankle_height" else getattr(control, n)
-                                  for n in GAINS.names})
+        foot = {"ankle_height": biped.ankle_height, "ankle_min": biped.limits.ankle[0] + math.radians(2.0)}
+        self._gains = GAINS.pack({n: foot[n] if n in foot else getattr(control, n) for n in GAINS.names})
         self._chains = np.stack([chain(biped.leg, Phase.STANCE).packed, chain(biped.leg, Phase.SWING).packed])
         self._distribution = distributor3(biped.leg, control.distribution)
         self._M = moment_arms(biped.leg.r)
@@ -253,6 +256,8 @@ def _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot) -> No
             q[j], q[j + 1], q[j + 2] = a[0], a[1], math.pi / 2 - a[0] - a[1]
             qd[j], qd[j + 1], qd[j + 2] = ad[0], ad[1], -(ad[0] + ad[1])
             qdd[j], qdd[j + 1], qdd[j + 2] = add[0], add[1], -(add[0] + add[1])
+            if q[j + 2] < k_[ANKLE_MIN]:  # flat would need more dorsiflexion than the ankle has: toe down
+                q[j + 2], qd[j + 2], qdd[j + 2] = k_[ANKLE_MIN], 0.0, 0.0
 
 
 @kernel
@@ -406,7 +411,8 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
     normal = n_right if swing == 1 else n_left
     frame, s = np.empty((9, 3)), np.empty((9, 3))
     _frames(p, q, frame, s)
-    if state[DOUBLE] == 0.0 and k < g[N_STEPS] - 1 and progress > 0.5 and normal > k_[TOUCHDOWN]:  # touchdown
+    landed = (progress > 0.5 and normal > k_[TOUCHDOWN]) or (progress >= 1.0 and normal > 0.0)
+    if state[DOUBLE] == 0.0 and k < g[N_STEPS] - 1 and landed:  # touchdown: loaded after mid-swing, or down when due
         state[STEP], state[STANCE], state[STEP_START] = k + 1, swing, t
         state[TRAIL_LOAD] = (n_right + n_left - normal) / (n_right + n_left)
         state[LIFT_OFF_X] = _point(p, frame, ANKLES[stance])[0]
@@ -422,7 +428,8 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
     if progress < 0.6:  # capture point: step where the body will come to rest
         omega = math.sqrt(p[GRAVITY] / max(q[1], 0.1))
         shift = k_[CAPTURE_GAIN] * ((q[0] - h[0]) + (qd[0] - h[2]) / omega)
-        state[FOOTHOLD] = (k + 1) * L - k_[STANCE_OFFSET] + min(max(shift, -k_[MAX_SHIFT]), k_[MAX_SHIFT])
+        state[FOOTHOLD] = ((k + 1) * L - k_[STANCE_OFFSET]
+                           + min(max(shift, -k_[MAX_SHIFT]), k_[MAX_SHIFT]))
     ankle_x, ankle_z = _point(p, frame, ANKLES[stance])
     q_d, qd_d, qdd_d = np.empty(9), np.empty(9), np.empty(9)
     _desired(chains, g, k_, state, t, ankle_x, ankle_z, q_d, qd_d, qdd_d, robot)
@@ -436,8 +443,8 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
         qdd_swing[i] = qdd_d[sw + i] + k_[KP_JOINT] * (q_d[sw + i] - q[sw + i]) + k_[KD_JOINT] * (qd_d[sw + i] - qd[sw + i])
     tau, lam = np.empty(6), np.empty(6)
     cop, limited = _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz, tau, lam, True)
-    for leg in range(2):  # a held foot that rolls on the compliant contact is turned back flat by its ankle
-        if leg == stance or w_trail > 0.0:
+    for leg in range(2):  # a held foot rolled on the compliant contact is turned back flat by its ankle
+        if leg == stance or w_trail > 0.0:  # (the model's feet cannot roll: this is not in its prediction)
             j = 3 + 3 * leg
             roll = math.pi / 2 - q[2] - q[j] - q[j + 1] - q[j + 2]
             tau[3 * leg + 2] += k_[FOOT_STIFFNESS] * roll - k_[FOOT_DAMPING] * (qd[2] + qd[j] + qd[j + 1] + qd[j + 2])

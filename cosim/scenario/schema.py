@@ -115,19 +115,22 @@ class WalkingControlSettings(_Model):
     """The biped controller (cosim.leg.BipedControlParameters): computed torque on the
     floating-base model with the stance foot fixed."""
 
-    kp_base: float = Field(100.0, ge=0, description="Hip position gain, 1/s^2")
-    kd_base: float = Field(20.0, ge=0, description="Hip velocity gain, 1/s")
+    kp_base: float = Field(400.0, ge=0, description="Hip position gain, 1/s^2")
+    kd_base: float = Field(40.0, ge=0, description="Hip velocity gain, 1/s")
     kp_pitch: float = Field(200.0, ge=0, description="Trunk pitch gain, 1/s^2")
     kd_pitch: float = Field(30.0, ge=0, description="Trunk pitch rate gain, 1/s")
     kp_joint: float = Field(400.0, ge=0, description="Swing-leg joint gain, 1/s^2")
     kd_joint: float = Field(40.0, ge=0, description="Swing-leg joint rate gain, 1/s")
     cop_margin: float = Field(0.01, ge=0, description="Margin of the predicted centre of pressure from heel and toe, m")
     friction: float = Field(0.6, ge=0, description="Friction the controller may ask of the ground, |F_x|/F_z")
-    double_support: float = Field(0.1, ge=0, description="Double support at the start of each step, s")
+    double_support: float = Field(0.05, ge=0, description="Double support at the start of each step, s")
     touchdown_force: float = Field(20.0, gt=0, description="Swing-foot normal force that ends a swing after mid-swing, N")
     capture_gain: float = Field(1.0, ge=0, description="Foothold shift per metre of capture-point error, 1")
     max_step_shift: float = Field(0.05, ge=0, description="Largest foothold shift from the plan, m")
     landing_speed: float = Field(0.05, ge=0, description="Descent of a swing foot not down at the planned end, m/s")
+    stance_offset: float = Field(0.015, description="Footholds this far behind the plan's x = k L (body over the sole), m")
+    foot_stiffness: float = Field(300.0, ge=0, description="Ankle torque per rad of a held foot's roll, N m/rad")
+    foot_damping: float = Field(1.0, ge=0, description="Ankle torque per rad/s of a held foot's roll, N m s/rad")
 
 
 class ExternalForce(_Model):
