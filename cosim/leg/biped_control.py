@@ -49,10 +49,10 @@ import numpy as np
 from .biped import GRAVITY, POINT_INDEX, _bias_forces, _frames, _mass_matrix, _point, _point_bias_acceleration, _point_jacobian, BipedParameters
 from .distribution import A3, PINV3, PRETENSION3, R3, DistributionParameters, _split3, distributor3
 from .jit import kernel
-from .kinematics import A_LENGTH, B_LENGTH, Phase, _joint_reference, chain
+from .kinematics import A_LENGTH, B_LENGTH, Phase, UnreachableError, _joint_reference, chain
 from .layout import Field, Layout
 from .muscles import MUSCLES, REST_LENGTH, MuscleParameters, _forces, _joint_side, _static, moment_arms
-from .trajectory import CLEARANCE, HIP_HEIGHT, N_STEPS, STEP_LENGTH, STEP_PERIOD, GaitParameters, _foot_path, _hip
+from .trajectory import N_STEPS, STEP_LENGTH, STEP_PERIOD, GaitParameters, _foot_path, _hip, _swing_foot, step_index
 
 JOINT_NAMES = ("hip", "knee", "ankle")
 
@@ -190,6 +190,24 @@ class BipedController:
                  q, qd, qdd, robot)
         q[1] -= penetration
         return q, qd
+
+    def first_unreachable(self, stop_time: float, per_step: int = 200) -> tuple[float, UnreachableError] | None:
+        """The first time t (s) in [0, stop_time] at which the nominal plan (footholds k L -
+        stance_offset, on time) puts a foot beyond 99.5 % of the stretched leg from the hip,
+        and the error, or None (running, the controller pulls such a target into reach)."""
+        g, c = self.gait, self.control.stance_offset
+        h_a, top = self.biped.ankle_height, 0.995 * (self.biped.leg.l1 + self.biped.leg.l2)
+        for t in np.linspace(0.0, stop_time, max(math.ceil(stop_time / g.step_period * per_step), 1) + 1):
+            k = step_index(g, t)
+            hip = _hip(g.packed, float(t))
+            swing = _swing_foot(g.packed, k, float(t))
+            for x, z in ((k * g.step_length - c, 0.0), (swing[0] - c, swing[1])):
+                if math.hypot(hip[0] - x, hip[1] + h_a - (z + h_a)) > top:
+                    return float(t), UnreachableError(
+                        f"biped: the ankle target ({x:.4f}, {z + h_a:.4f}) m is {math.hypot(hip[0] - x, hip[1] - z):.4f} m "
+                        f"from the hip, beyond the leg's reach {top:.4f} m (lower gait.hip_height or shorten "
+                        f"gait.step_length)")
+        return None
 
     def commands_into(self, t: float, q: np.ndarray, qd: np.ndarray, normal_force: np.ndarray,
                       known_force: tuple[float, float], robot: np.ndarray, legs: np.ndarray) -> None:

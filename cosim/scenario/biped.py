@@ -6,7 +6,7 @@ after the other (`BLOCKS`), so the kernels write into views of it and the names,
 offsets and default recorded outputs all come from the layouts:
 
   INPUTS       F_ext_x, F_ext_z (N, set by engine events), <side>_f_<m> (N, muscle forces)
-  BODY         hip_x, hip_z, hip_vx, hip_vz, pitch_rate, F_known_x, F_known_z
+  BODY         hip_x, hip_z, hip_vx, hip_vz, pitch_rate, F_known_x, F_known_z, hip_deviation
   OBSERVATION  the plant's: fx_L, fz_L, cop_L, friction_demand_L, ... (`leg.OBSERVATION`)
   ROBOT        the controller's robot row: hip_x_planned, ..., cop_predicted, stance_leg, ...
   LEG_BODY     per side: q_<joint>, qd_<joint>, x_joint_<m>, v_joint_<m>, tau_<joint>_muscles,
@@ -48,7 +48,8 @@ JOINT_NAMES = ("hip", "knee", "ankle")
 INPUTS = Layout([Field("F_ext_x", "N"), Field("F_ext_z", "N")])
 MUSCLE_FORCES = Layout([Field("f", "N", labels=MUSCLES)])
 BODY = Layout([Field("hip_x", "m"), Field("hip_z", "m"), Field("hip_vx", "m/s"), Field("hip_vz", "m/s"),
-               Field("pitch_rate", "rad/s"), Field("F_known_x", "N"), Field("F_known_z", "N")])
+               Field("pitch_rate", "rad/s"), Field("F_known_x", "N"), Field("F_known_z", "N"),
+               Field("hip_deviation", "m", description="distance of the hip from the controller's plan")])
 LEG_BODY = Layout([
     *[Field(f"q_{j}", "rad") for j in JOINT_NAMES], *[Field(f"qd_{j}", "rad/s") for j in JOINT_NAMES],
     Field("x_joint", "m", labels=MUSCLES), Field("v_joint", "m/s", labels=MUSCLES),
@@ -61,6 +62,7 @@ X_JOINT, V_JOINT = LEG_BODY.slice("x_joint"), LEG_BODY.slice("v_joint")
 KNEE, ANKLE = _run(LEG_BODY, "knee_x", 2), _run(LEG_BODY, "ankle_x", 2)
 HIP, HIP_V, PITCH_RATE, F_KNOWN = _run(BODY, "hip_x", 2), _run(BODY, "hip_vx", 2), BODY.offset("pitch_rate"), \
     _run(BODY, "F_known_x", 2)
+HIP_DEVIATION, HIP_PLANNED = BODY.offset("hip_deviation"), _run(ROBOT, "hip_x_planned", 2)
 
 # (layout, per side, causality) in the order of `self.values`
 BLOCKS = ((INPUTS, False, Causality.INPUT), (MUSCLE_FORCES, True, Causality.INPUT),
@@ -175,6 +177,8 @@ class BipedComponent(PythonComponent):
             row[KNEE] = _point(self.biped.packed, self._frame, POINT_INDEX[f"knee_{side}"])
             row[ANKLE] = _point(self.biped.packed, self._frame, POINT_INDEX[f"ankle_{side}"])
         self.controller.commands_into(t, q, qd, sim.observation[self._fz], known, self._robot, self._commands)
+        planned = self._robot[HIP_PLANNED]
+        b[HIP_DEVIATION] = np.hypot(q[0] - planned[0], q[1] - planned[1])
 
     def step(self, time: float, step_size: float) -> None:
         for leg in range(2):

@@ -39,8 +39,7 @@ def test_system_wiring_and_drive_start():
     start = drive.start_values
     assert start["Kp"] == 5e4 and start["Kd"] == 1e3  # paper's 50 V/mm, 1 V.s/mm
     x0 = built.leg.initial_cable_positions()[0, 0]
-    gear = {name: drive.variables[name].start for name in ("ratio", "r_drum")}
-    assert start["motor.phi"] == pytest.approx(x0 * gear["ratio"] / gear["r_drum"])  # cable starts at x0
+    assert start["x_start"] == x0 and "motor.phi" not in start  # cable starts at x0, set by a parameter
     walking, _ = parse("name: w\nleg: walking\n")
     names = [c.name for c in build(walking).system.components]
     assert "drive_left_e1" in names and "muscle_right_e5" in names and len(names) == 1 + 36
@@ -89,7 +88,7 @@ def test_one_thread_gives_the_same_results(results, tmp_path):
     one = tmp_path / "one.csv"
     assert main(["run", str(SCENARIOS / "stance_push.yaml"), "-o", str(one), "-q", "--one-thread"]) == 0
     assert one.read_bytes() == results["stance_push"].read_bytes()
-    assert json.loads(one.with_name(one.name + ".json").read_text())["parallel"] is False
+    assert json.loads(one.with_name(one.name + ".json").read_text())["one_thread"] is True
 
 
 @pytest.mark.slow
@@ -119,10 +118,10 @@ def test_physics(results):
 
 @pytest.mark.slow
 def test_failing_fmu_keeps_partial_csv(tmp_path, capsys):
-    scenario = tmp_path / "nan.yaml"
-    scenario.write_text("name: nan\nexternal_forces:\n  - {force: [.nan, 0.0], start: 0.05, compensated: false}\n"
+    scenario = tmp_path / "huge.yaml"  # 1e9 N: the drives fail at once (a NaN push no longer validates)
+    scenario.write_text("name: huge\nexternal_forces:\n  - {force: [1e9, 0.0], start: 0.05, compensated: false}\n"
                         "simulation: {stop_time: 0.2}\n")
-    csv = tmp_path / "nan.csv"
+    csv = tmp_path / "huge.csv"
     assert run(scenario, csv) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("cosim run: error: component '") and "Traceback" not in err[0]
