@@ -251,7 +251,7 @@ def _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot) -> No
     h = _hip(g, t)
     hx, hz, hvx, hax = h[0], h[1] + k_[ANKLE_HEIGHT], h[2], h[4]
     t_swing, t_end, _, _ = _timing(g, k_, state, t)
-    f = _foot_path(g, t, t_swing, t_end - t_swing, state[LIFT_OFF_X], state[FOOTHOLD])
+    f = _foot_path(g, min(max(t, t_swing), t_end), t_swing, t_end - t_swing, state[LIFT_OFF_X], state[FOOTHOLD])
     fz = f[1] + k_[ANKLE_HEIGHT] - k_[LANDING_SPEED] * max(t - t_end, 0.0)
     q[0], q[1], q[2] = hx, hz, 0.0
     qd[0], qd[1], qd[2] = hvx, 0.0, 0.0

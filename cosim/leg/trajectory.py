@@ -111,9 +111,9 @@ def _swing_foot(g: np.ndarray, k: int, t: float) -> Point:
 @kernel
 def _foot_path(g: np.ndarray, t: float, t0: float, duration: float, x0: float, x1: float) -> Point:
     """Swing foot from x0 at time t0 (s) to x1 at t0 + duration (m, s): minimum-jerk
-    progress and a clearance bump, resting at either end (s clipped to [0, 1])."""
+    progress and a clearance bump (polynomials in s = (t - t0) / duration)."""
     T = duration
-    s = min(max((t - t0) / T, 0.0), 1.0)
+    s = (t - t0) / T
     # minimum-jerk progress and a bump 16 s^2 (1-s)^2 (peak 1 at s = 1/2; it rises as s^2,
     # so the foot clears the ground early), and their derivatives d/ds, d2/ds2; divided by
     # T, T^2 for d/dt

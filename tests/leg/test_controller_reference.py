@@ -70,7 +70,7 @@ def target(gait, phase, k, t):
     x = 2 * L * np.array([10 * s**3 - 15 * s**4 + 6 * s**5, (30 * s**2 - 60 * s**3 + 30 * s**4) / T,
                           (60 * s - 180 * s**2 + 120 * s**3) / T**2])
     uu = s * (1 - s)
-    z = gait.clearance * 64 * np.array([uu**3, 3 * uu**2 * (1 - 2 * s) / T, (6 * uu * (1 - 2 * s) ** 2 - 6 * uu**2) / T**2])
+    z = gait.clearance * 16 * np.array([uu**2, 2 * uu * (1 - 2 * s) / T, 2 * ((1 - 2 * s) ** 2 - 2 * uu) / T**2])
     return (np.array([(k - 1) * L + x[0], z[0]]) - hip, np.array([x[1], z[1]]) - [v, 0], np.array([x[2], z[2]]),
             np.zeros(2))
 
