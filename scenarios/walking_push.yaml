@@ -1,9 +1,9 @@
-# The biped walk of walking.yaml with an unannounced 35 N forward push on the hip during the
+# The biped walk of walking.yaml with an unannounced 25 N forward push on the hip during the
 # fourth step's single support (1.6 s to 1.7 s, 20 ms ramps). The stance foot cannot hold
 # it: the predicted centre of pressure reaches the toe margin (the controller cuts the hip's
 # deceleration there, `cop_limited`), and the next footholds move with the capture point.
 name: walking_push
-description: Biped walk, 8 steps of 0.08 m, 35 N push from 1.6 s to 1.7 s, held at the toe
+description: Biped walk, 8 steps of 0.08 m, 25 N push from 1.6 s to 1.7 s, held at the toe
 leg: walking
 muscle:
   K: 30000
@@ -15,7 +15,7 @@ gait:
   step_period: 0.5
   n_steps: 8
 external_forces:
-  - force: [35.0, 0.0]
+  - force: [25.0, 0.0]
     start: 1.6
     end: 1.7
     ramp: 0.02
