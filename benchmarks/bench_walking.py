@@ -1,4 +1,5 @@
-"""Benchmark: the two-leg walking scenario (all nine muscles per leg, 36 FMUs) at a 1 ms step.
+"""Benchmark: the biped walking scenario (walking.yaml: the biped plant and its controller,
+all nine muscles per leg, 36 FMUs) at a 1 ms step.
 
 Prints, side by side in one run, wall time, real-time factor (simulated s per wall-clock s)
 and time per communication step for the engine's three ways of stepping the FMUs: the
@@ -100,7 +101,7 @@ def breakdown(scenario_file: Path) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "walking_push.yaml")
+    parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "walking.yaml")
     parser.add_argument("--repeat", type=int, default=3, help="runs per mode (the best is shown)")
     args = parser.parse_args()
     load = os.getloadavg()[0]

@@ -102,6 +102,8 @@ class BipedControlParameters:
     """Central-difference step of the feedforward force rate (s)."""
     distribution: DistributionParameters = field(default_factory=DistributionParameters)
     muscle: MuscleParameters = field(default_factory=MuscleParameters)
+    muscles: tuple[str, ...] = MUSCLES
+    """The muscles each leg has; a muscle torque T_i without its muscles stays 0."""
 
 
 GAINS = Layout([Field(name, unit) for name, unit in (
@@ -170,7 +172,9 @@ class BipedController:
         foot = {"ankle_height": biped.ankle_height, "ankle_min": biped.limits.ankle[0] + math.radians(2.0)}
         self._gains = GAINS.pack({n: foot[n] if n in foot else getattr(control, n) for n in GAINS.names})
         self._chains = np.stack([chain(biped.leg, Phase.STANCE).packed, chain(biped.leg, Phase.SWING).packed])
-        self._distribution = distributor3(biped.leg, control.distribution)
+        pairs = [(f"e{i}", f"f{i}") for i in range(1, 5)] + [("e5",)]
+        available = tuple(all(m in control.muscles for m in pair) for pair in pairs)
+        self._distribution = distributor3(biped.leg, control.distribution, available)
         self._M = moment_arms(biped.leg.r)
         self.state = np.zeros(STATE.size)
         c = control.stance_offset

@@ -294,11 +294,14 @@ convex box QP whose solution is unique (the least-error split of smallest norm, 
 
 
 @lru_cache(maxsize=64)
-def distributor3(params: LegParameters, dp: DistributionParameters) -> np.ndarray:
+def distributor3(params: LegParameters, dp: DistributionParameters,
+                 available: tuple[bool, ...] = (True,) * 5) -> np.ndarray:
     """The packed three-joint split (layout R3 .. PRETENSION3) of `dp`'s bounds: every
-    pair's torque within +-(force_limit - pretension) r, T5 in [0, force_limit r]."""
+    pair's torque within +-(force_limit - pretension) r, T5 in [0, force_limit r]; a muscle
+    torque T_i whose muscles the leg has not (`available[i]` False) is held at 0."""
     A = TORQUE_MAP
-    room = [(dp.force_limit - p) * params.r for p in dp.pretension + (0.0,)]
+    room = [(dp.force_limit - p) * params.r if there else 0.0
+            for p, there in zip(dp.pretension + (0.0,), available)]
     lb, ub = [-x for x in room], room
     lb[4] = 0.0  # e5 has no antagonist: T5 >= 0
     packed = np.zeros(_SIZE3)

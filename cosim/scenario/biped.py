@@ -2,10 +2,11 @@
 by the 18 muscle forces, and its controller (`leg.BipedController`).
 
 Every variable is a column of a declared layout, and `self.values` is those layouts one
-after the other (`BLOCKS`), so the kernels write into views of it and the names, units,
+after the other (`blocks`), so the kernels write into views of it and the names, units,
 offsets and default recorded outputs all come from the layouts:
 
-  INPUTS       F_ext_x, F_ext_z (N, set by engine events), <side>_f_<m> (N, muscle forces)
+  INPUTS       F_ext_x, F_ext_z (N, set by engine events); per side f_<m> (N, muscle forces of
+               the leg's muscles: all nine, or six for `actuation: monoarticular`)
   BODY         hip_x, hip_z, hip_vx, hip_vz, pitch_rate, F_known_x, F_known_z, hip_deviation
   OBSERVATION  the plant's: fx_L, fz_L, cop_L, friction_demand_L, ... (`leg.OBSERVATION`)
   ROBOT        the controller's robot row: hip_x_planned, ..., cop_predicted, stance_leg, ...
@@ -46,7 +47,6 @@ SIDES = ("left", "right")
 JOINT_NAMES = ("hip", "knee", "ankle")
 
 INPUTS = Layout([Field("F_ext_x", "N"), Field("F_ext_z", "N")])
-MUSCLE_FORCES = Layout([Field("f", "N", labels=MUSCLES)])
 BODY = Layout([Field("hip_x", "m"), Field("hip_z", "m"), Field("hip_vx", "m/s"), Field("hip_vz", "m/s"),
                Field("pitch_rate", "rad/s"), Field("F_known_x", "N"), Field("F_known_z", "N"),
                Field("hip_deviation", "m", description="distance of the hip from the controller's plan")])
@@ -64,26 +64,30 @@ HIP, HIP_V, PITCH_RATE, F_KNOWN = _run(BODY, "hip_x", 2), _run(BODY, "hip_vx", 2
     _run(BODY, "F_known_x", 2)
 HIP_DEVIATION, HIP_PLANNED = BODY.offset("hip_deviation"), _run(ROBOT, "hip_x_planned", 2)
 
-# (layout, per side, causality) in the order of `self.values`
-BLOCKS = ((INPUTS, False, Causality.INPUT), (MUSCLE_FORCES, True, Causality.INPUT),
-          (BODY, False, Causality.OUTPUT), (OBSERVATION, False, Causality.OUTPUT), (ROBOT, False, Causality.OUTPUT),
-          (LEG_BODY, True, Causality.OUTPUT), (LEG, True, Causality.OUTPUT))
 
 
-def biped_variables() -> tuple[Variable, ...]:
+def blocks(muscles: tuple[str, ...]) -> tuple:
+    """(layout, per side, causality) in the order of the values, for legs with `muscles`."""
+    forces = Layout([Field("f", "N", labels=muscles, description="muscle force on the joint side")])
+    return ((INPUTS, False, Causality.INPUT), (forces, True, Causality.INPUT),
+            (BODY, False, Causality.OUTPUT), (OBSERVATION, False, Causality.OUTPUT), (ROBOT, False, Causality.OUTPUT),
+            (LEG_BODY, True, Causality.OUTPUT), (LEG, True, Causality.OUTPUT))
+
+
+def biped_variables(muscles: tuple[str, ...]) -> tuple[Variable, ...]:
     """Every variable of the walking leg component, in the order of its values."""
     out = []
-    for layout, per_side, causality in BLOCKS:
+    for layout, per_side, causality in blocks(muscles):
         for prefix in (f"{s}_" for s in SIDES) if per_side else ("",):
             out += [Variable(prefix + c, causality, unit=u) for c, u in zip(layout.columns, layout.units)]
     return tuple(out)
 
 
-def _offsets() -> dict[int, int]:
-    """Start of each block (by position in BLOCKS) in the values."""
-    out, at = {}, 0
-    for i, (layout, per_side, _) in enumerate(BLOCKS):
-        out[i] = at
+def _offsets(muscles: tuple[str, ...]) -> list[int]:
+    """Start of each block (by position in `blocks`) in the values."""
+    out, at = [], 0
+    for layout, per_side, _ in blocks(muscles):
+        out.append(at)
         at += layout.size * (2 if per_side else 1)
     return out
 
@@ -102,8 +106,8 @@ def biped_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[BipedP
         contact=ContactParameters(stiffness=c.stiffness, exponent=c.exponent, dissipation=c.dissipation,
                                   friction=c.friction, slip_speed=c.slip_speed))
     g = s.gait
-    gait = GaitParameters(step_length=g.step_length, step_period=s.step_period, clearance=g.clearance,
-                          hip_height=g.hip_height, n_steps=s.n_steps)
+    gait = GaitParameters(step_length=s.step_length, step_period=s.step_period, clearance=g.clearance,
+                          hip_height=s.hip_height, n_steps=s.n_steps)
     muscle = {**muscle_defaults, **s.muscle}
     w = s.walking_control
     control = BipedControlParameters(
@@ -111,7 +115,8 @@ def biped_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[BipedP
         distribution=DistributionParameters(method="qp", pretension=tuple(s.co_contraction),
                                             force_limit=s.control.force_limit),
         muscle=MuscleParameters(K=muscle["K"], K3=muscle["K3"], K_tendon=muscle["K_tendon"],
-                                rest_length=s.control.rest_length))
+                                rest_length=s.control.rest_length),
+        muscles=s.used_muscles)
     return biped, gait, control
 
 
@@ -122,13 +127,17 @@ class BipedComponent(PythonComponent):
     pushes as a known force on the hip; the force that acts is the F_ext_x/z input."""
 
     def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], known_force, name: str = "leg") -> None:
-        super().__init__(name, variables=biped_variables())
+        used = scenario.used_muscles
+        super().__init__(name, variables=biped_variables(used))
         self.scenario, self._known_force = scenario, known_force
         self.biped, self.gait, self.control = biped_models(scenario, muscle_defaults)
         self._M = moment_arms(self.biped.leg.r)
-        v, at = self.values, _offsets()
+        self._at = at = _offsets(used)
+        v = self.values
         self._F = v[at[0]:at[0] + 2]
-        self._forces = v[at[1]:at[1] + 18].reshape(2, 9)
+        self._inputs = v[at[1]:at[1] + 2 * len(used)].reshape(2, len(used))
+        self._used = np.array([MUSCLES.index(m) for m in used], dtype=np.intp)
+        self._forces = np.zeros((2, 9))
         self._body = v[at[2]:at[2] + BODY.size]
         self._observation = v[at[3]:at[3] + OBSERVATION.size]
         self._robot = v[at[4]:at[4] + ROBOT.size]
@@ -152,7 +161,8 @@ class BipedComponent(PythonComponent):
 
     def initial_cable_positions(self) -> np.ndarray:
         """Motor cable references x0 (m) at the start time, shape (2, 9)."""
-        return self._start[_offsets()[6]:][: 2 * LEG.size].reshape(2, LEG.size)[:, LEG.slice("x_ref")].copy()
+        x_ref = self._start[self._at[6]:][: 2 * LEG.size].reshape(2, LEG.size)[:, LEG.slice("x_ref")]
+        return x_ref[:, self._used].copy()
 
     def setup(self, start_time: float, stop_time: float) -> None:
         self._reset(start_time)
@@ -181,6 +191,7 @@ class BipedComponent(PythonComponent):
         b[HIP_DEVIATION] = np.hypot(q[0] - planned[0], q[1] - planned[1])
 
     def step(self, time: float, step_size: float) -> None:
+        self._forces[:, self._used] = self._inputs
         for leg in range(2):
             self._tau[3 * leg:3 * leg + 3] = self._M @ self._forces[leg]
         self.simulator.step(step_size, self._tau, (self._F[0], self._F[1]))
@@ -213,7 +224,7 @@ def biped_default_outputs(s: Scenario, muscle_tag) -> tuple[str, ...]:
     keep_leg = [c for f in LEG.fields if f.name not in ("x_ref", "v_ref", "over_stretch") for c in f.columns]
     for leg, side in enumerate(SIDES):
         out += [f"leg.{side}_{c}" for c in keep_body + keep_leg]
-        for m in MUSCLES:
+        for m in s.used_muscles:
             tag = muscle_tag(s, leg, m)
             out += [f"muscle_{tag}.f", f"drive_{tag}.x", f"drive_{tag}.V", f"drive_{tag}.i", f"muscle_{tag}.slack"]
     return tuple(out)

@@ -97,13 +97,16 @@ class LegSettings(_Model):
 
 
 class GaitSettings(_Model):
-    """The planned gait (section 2.1); see cosim.leg.GaitParameters. `n_steps` and
-    `step_period` default per leg mode: stance = one step of 1 s, walking = 4 steps of 0.5 s."""
+    """The planned gait (section 2.1); see cosim.leg.GaitParameters. `n_steps`, `step_period`,
+    `step_length` and `hip_height` default per leg mode: stance = one step of 1 s, walking =
+    4 steps of 0.5 s."""
 
-    step_length: Number = Field(0.1, gt=0, description="Distance between footholds = hip travel per step, m")
+    step_length: Number | None = Field(None, gt=0, description="Distance between footholds = hip travel per step, m "
+                                       "(stance: 0.1; walking: 0.08, within the biped's reach and ankle range)")
     step_period: Number | None = Field(None, gt=0, description="Duration of one step, s (stance: 1.0, walking: 0.5)")
     clearance: Number = Field(0.03, ge=0, description="Peak swing-foot height, m")
-    hip_height: Number = Field(0.394, gt=0, description="Planned hip height, m")
+    hip_height: Number | None = Field(None, gt=0, description="Planned hip height above the ankle, m (stance: 0.394; "
+                                      "walking: 0.39)")
     n_steps: Count | None = Field(None, ge=1, description="Number of planned steps (stance: must be 1; walking: 4)")
 
 
@@ -123,50 +126,50 @@ class ContactSettings(_Model):
     """Ground contact of each heel and toe of the biped (`leg: walking`); see
     cosim.leg.ContactParameters for the sources."""
 
-    stiffness: float = Field(1.5e6, gt=0, description="Hunt-Crossley stiffness k of F_n = k d^n (1 + c d'), N/m^n")
-    exponent: float = Field(1.5, ge=1, description="Hunt-Crossley exponent n (Hertz: 1.5), 1")
-    dissipation: float = Field(1.0, ge=0, description="Hunt-Crossley dissipation c, s/m")
-    friction: float = Field(0.8, ge=0, description="Coulomb friction coefficient mu (rubber on floor), 1")
-    slip_speed: float = Field(0.01, gt=0, description="Slip speed of the regularised friction, m/s")
+    stiffness: Number = Field(1.5e6, gt=0, description="Hunt-Crossley stiffness k of F_n = k d^n (1 + c d'), N/m^n")
+    exponent: Number = Field(1.5, ge=1, description="Hunt-Crossley exponent n (Hertz: 1.5), 1")
+    dissipation: Number = Field(1.0, ge=0, description="Hunt-Crossley dissipation c, s/m")
+    friction: Number = Field(0.8, ge=0, description="Coulomb friction coefficient mu (rubber on floor), 1")
+    slip_speed: Number = Field(0.01, gt=0, description="Slip speed of the regularised friction, m/s")
 
 
 class BipedSettings(_Model):
     """Trunk and feet of the biped (`leg: walking`); thigh and shank are `leg_parameters`.
     See cosim.leg.BipedParameters for the decisions."""
 
-    trunk_mass: float = Field(8.0, gt=0, description="Trunk mass, kg")
-    trunk_inertia: float = Field(0.11, gt=0, description="Trunk inertia about its centre of mass, kg m^2")
-    trunk_com: float = Field(0.14, ge=0, description="Trunk centre of mass above the hip, m")
-    trunk_height: float = Field(0.35, gt=0, description="Trunk top above the hip, m")
-    foot_mass: float = Field(0.5, gt=0, description="Foot mass, kg")
-    foot_inertia: float = Field(8.7e-4, gt=0, description="Foot inertia about its centre of mass, kg m^2")
-    heel: float = Field(0.04, ge=0, description="Heel behind the ankle, m")
-    toe: float = Field(0.10, gt=0, description="Toe ahead of the ankle, m")
-    ankle_height: float = Field(0.035, gt=0, description="Ankle above the sole, m")
+    trunk_mass: Number = Field(8.0, gt=0, description="Trunk mass, kg")
+    trunk_inertia: Number = Field(0.11, gt=0, description="Trunk inertia about its centre of mass, kg m^2")
+    trunk_com: Number = Field(0.14, ge=0, description="Trunk centre of mass above the hip, m")
+    trunk_height: Number = Field(0.35, gt=0, description="Trunk top above the hip, m")
+    foot_mass: Number = Field(0.5, gt=0, description="Foot mass, kg")
+    foot_inertia: Number = Field(8.7e-4, gt=0, description="Foot inertia about its centre of mass, kg m^2")
+    heel: Number = Field(0.04, ge=0, description="Heel behind the ankle, m")
+    toe: Number = Field(0.10, gt=0, description="Toe ahead of the ankle, m")
+    ankle_height: Number = Field(0.035, gt=0, description="Ankle above the sole, m")
     contact: ContactSettings = Field(default_factory=ContactSettings, description="Ground contact")
-    substeps: int = Field(4, ge=1, description="Substeps of the plant's linearly implicit step per communication step")
+    substeps: Count = Field(4, ge=1, description="Substeps of the plant's linearly implicit step per communication step")
 
 
 class WalkingControlSettings(_Model):
     """The biped controller (cosim.leg.BipedControlParameters): computed torque on the
     floating-base model with the stance foot fixed."""
 
-    kp_base: float = Field(400.0, ge=0, description="Hip position gain, 1/s^2")
-    kd_base: float = Field(40.0, ge=0, description="Hip velocity gain, 1/s")
-    kp_pitch: float = Field(200.0, ge=0, description="Trunk pitch gain, 1/s^2")
-    kd_pitch: float = Field(30.0, ge=0, description="Trunk pitch rate gain, 1/s")
-    kp_joint: float = Field(400.0, ge=0, description="Swing-leg joint gain, 1/s^2")
-    kd_joint: float = Field(40.0, ge=0, description="Swing-leg joint rate gain, 1/s")
-    cop_margin: float = Field(0.01, ge=0, description="Margin of the predicted centre of pressure from heel and toe, m")
-    friction: float = Field(0.6, ge=0, description="Friction the controller may ask of the ground, |F_x|/F_z")
-    double_support: float = Field(0.05, ge=0, description="Double support at the start of each step, s")
-    touchdown_force: float = Field(20.0, gt=0, description="Swing-foot normal force that ends a swing after mid-swing, N")
-    capture_gain: float = Field(1.0, ge=0, description="Foothold shift per metre of capture-point error, 1")
-    max_step_shift: float = Field(0.05, ge=0, description="Largest foothold shift from the plan, m")
-    landing_speed: float = Field(0.05, ge=0, description="Descent of a swing foot not down at the planned end, m/s")
-    stance_offset: float = Field(0.015, description="Footholds this far behind the plan's x = k L (body over the sole), m")
-    foot_stiffness: float = Field(300.0, ge=0, description="Ankle torque per rad of a held foot's roll, N m/rad")
-    foot_damping: float = Field(1.0, ge=0, description="Ankle torque per rad/s of a held foot's roll, N m s/rad")
+    kp_base: Number = Field(400.0, ge=0, description="Hip position gain, 1/s^2")
+    kd_base: Number = Field(40.0, ge=0, description="Hip velocity gain, 1/s")
+    kp_pitch: Number = Field(200.0, ge=0, description="Trunk pitch gain, 1/s^2")
+    kd_pitch: Number = Field(30.0, ge=0, description="Trunk pitch rate gain, 1/s")
+    kp_joint: Number = Field(400.0, ge=0, description="Swing-leg joint gain, 1/s^2")
+    kd_joint: Number = Field(40.0, ge=0, description="Swing-leg joint rate gain, 1/s")
+    cop_margin: Number = Field(0.01, ge=0, description="Margin of the predicted centre of pressure from heel and toe, m")
+    friction: Number = Field(0.6, ge=0, description="Friction the controller may ask of the ground, |F_x|/F_z")
+    double_support: Number = Field(0.05, ge=0, description="Double support at the start of each step, s")
+    touchdown_force: Number = Field(20.0, gt=0, description="Swing-foot normal force that ends a swing after mid-swing, N")
+    capture_gain: Number = Field(1.0, ge=0, description="Foothold shift per metre of capture-point error, 1")
+    max_step_shift: Number = Field(0.05, ge=0, description="Largest foothold shift from the plan, m")
+    landing_speed: Number = Field(0.05, ge=0, description="Descent of a swing foot not down at the planned end, m/s")
+    stance_offset: Number = Field(0.015, description="Footholds this far behind the plan's x = k L (body over the sole), m")
+    foot_stiffness: Number = Field(300.0, ge=0, description="Ankle torque per rad of a held foot's roll, N m/rad")
+    foot_damping: Number = Field(1.0, ge=0, description="Ankle torque per rad/s of a held foot's roll, N m s/rad")
 
 
 class ExternalForce(_Model):
@@ -304,6 +307,14 @@ class Scenario(_Model):
         return self.gait.n_steps or (1 if self.leg == "stance" else 4)
 
     @property
+    def step_length(self) -> float:
+        return self.gait.step_length or (0.1 if self.leg == "stance" else 0.08)
+
+    @property
+    def hip_height(self) -> float:
+        return self.gait.hip_height or (0.394 if self.leg == "stance" else 0.39)
+
+    @property
     def step_period(self) -> float:
         return self.gait.step_period or (1.0 if self.leg == "stance" else 0.5)
 
@@ -321,9 +332,10 @@ def semantic_errors(s: Scenario) -> list[tuple[tuple, str]]:
             errors.append((("motor", name), f"the drive's PD gains are set per muscle under gains: in the paper's "
                            f"units (gains: {{e2: {{{name}: ...}}}}, V/mm and V.s/mm); motor.{name} would replace "
                            "them for every muscle in V/m, 1000x softer for the same number"))
-    if s.leg == "walking" and s.used_muscles != MUSCLES:
+    if s.leg == "walking" and s.actuation == "muscles" and s.used_muscles != MUSCLES:
         errors.append((("muscles",), f"walking drives all three joints of both legs: it needs all nine muscles "
-                       f"({', '.join(MUSCLES)}), got {', '.join(s.used_muscles)}"))
+                       f"({', '.join(MUSCLES)}; actuation: monoarticular for the six pairs), got "
+                       f"{', '.join(s.used_muscles)}"))
     if s.leg == "stance" and s.n_steps != 1:
         errors.append((("gait", "n_steps"), f"{s.n_steps}: a stance scenario has exactly 1 step"))
     for i, push in enumerate(s.external_forces):

@@ -146,8 +146,8 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
     params = LegParameters(m1=lp.m1, m2=lp.m2, l1=lp.l1, l2=lp.l2, r=lp.r,
                            body_mass=lp.body_mass, gravity=lp.gravity)
     g = s.gait
-    gait = GaitParameters(step_length=g.step_length, step_period=s.step_period, clearance=g.clearance,
-                          hip_height=g.hip_height, n_steps=s.n_steps)
+    gait = GaitParameters(step_length=s.step_length, step_period=s.step_period, clearance=g.clearance,
+                          hip_height=s.hip_height, n_steps=s.n_steps)
     muscle = {**muscle_defaults, **s.muscle}
     K, K3, K_tendon = muscle["K"], muscle["K3"], muscle["K_tendon"]
     control = ControlParameters(
