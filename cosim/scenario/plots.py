@@ -6,6 +6,7 @@
   motor_tracking.png    cable reference vs cable position per muscle (figs. 8-10)
   motor_electrical.png  voltage (applied and demanded) and current per muscle
   hip_path.png          hip path in the x-z plane, actual vs planned, and its deviation
+  ground_reaction.png   the biped's ground forces, centre of pressure, friction demand, pitch
   stick_figure.png      leg snapshots along the run
 Only columns present in the CSV are drawn; a figure with nothing to draw is skipped.
 """
@@ -209,6 +210,34 @@ def hip_path(df, out, events):
     return out / "hip_path.png"
 
 
+def ground_reaction(df, out, events):
+    """The biped's feet (columns of `leg.OBSERVATION` and the controller's `ROBOT` row): normal
+    and tangential ground force per foot, centre of pressure (plant and prediction), friction
+    demand against mu, trunk pitch and the lowest point."""
+    feet = [s for s in ("L", "R") if f"leg.fz_{s}" in df]
+    if not feet:
+        return None
+    fig, axes = _grid(5)
+    for s in feet:
+        axes[0].plot(df.time, df[f"leg.fz_{s}"], label=f"F_z {s}")
+        axes[0].plot(df.time, df[f"leg.fx_{s}"], ":", label=f"F_x {s}")
+        axes[1].plot(df.time, df[f"leg.cop_{s}"], label=f"CoP {s} (plant)")
+        axes[2].plot(df.time, df[f"leg.friction_demand_{s}"], label=f"|F_x|/F_z {s}")
+    if "leg.cop_predicted" in df:
+        axes[1].plot(df.time, df["leg.cop_predicted"], "--", lw=0.8, label="CoP predicted")
+    axes[2].axhline(0.8, color="r", lw=0.8, ls="--", label="mu")
+    axes[2].set_ylim(0, 1)
+    for ax, column, label in ((axes[3], "leg.pitch", "trunk pitch [rad]"), (axes[4], "leg.lowest_z", "lowest point [m]")):
+        if column in df:
+            ax.plot(df.time, df[column])
+        ax.set_ylabel(label, fontsize=8)
+    axes[0].set_ylabel("ground force [N]", fontsize=8)
+    axes[1].set_ylabel("x [m]", fontsize=8)
+    for ax in axes[:3]:
+        ax.legend(fontsize=7)
+    return _finish(fig, axes, out / "ground_reaction.png", "ground reaction, pitch, lowest point", events)
+
+
 def stick_figure(df, out, events, snapshots: int = 9):
     sides = _sides(df)
     need = ["leg.hip_x", "leg.hip_z"] + [f"leg.{p}{c}" for p in sides for c in ("knee_x", "knee_z", "ankle_x", "ankle_z")]
@@ -248,7 +277,8 @@ def stick_figure(df, out, events, snapshots: int = 9):
     return out / "stick_figure.png"
 
 
-FIGURES = (joint_torques, muscle_torques, muscle_forces, motor_tracking, motor_electrical, hip_path, stick_figure)
+FIGURES = (joint_torques, muscle_torques, muscle_forces, motor_tracking, motor_electrical, hip_path, ground_reaction,
+           stick_figure)
 
 
 def read_results(csv: Path) -> tuple[pd.DataFrame, str | None]:
