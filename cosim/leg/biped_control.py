@@ -49,7 +49,7 @@ import numpy as np
 from .biped import GRAVITY, POINT_INDEX, _bias_forces, _frames, _mass_matrix, _point, _point_bias_acceleration, _point_jacobian, BipedParameters
 from .distribution import A3, PINV3, PRETENSION3, R3, DistributionParameters, _split3, distributor3
 from .jit import kernel
-from .kinematics import A_LENGTH, B_LENGTH, Phase, UnreachableError, _joint_reference, chain
+from .kinematics import A_LENGTH, B_LENGTH, Phase, UnreachableError, _joint_reference, _reachable, chain, unreachable
 from .layout import Field, Layout
 from .muscles import MUSCLES, REST_LENGTH, MuscleParameters, _forces, _joint_side, _static, moment_arms
 from .trajectory import N_STEPS, STEP_LENGTH, STEP_PERIOD, GaitParameters, _foot_path, _hip, _swing_foot, step_index
@@ -197,20 +197,17 @@ class BipedController:
 
     def first_unreachable(self, stop_time: float, per_step: int = 200) -> tuple[float, UnreachableError] | None:
         """The first time t (s) in [0, stop_time] at which the nominal plan (footholds k L -
-        stance_offset, on time) puts a foot beyond 99.5 % of the stretched leg from the hip,
-        and the error, or None (running, the controller pulls such a target into reach)."""
+        stance_offset, on time) puts an ankle target outside a leg's reach from the hip, and
+        the error, or None (running, the controller pulls such a target into reach)."""
         g, c = self.gait, self.control.stance_offset
-        h_a, top = self.biped.ankle_height, 0.995 * (self.biped.leg.l1 + self.biped.leg.l2)
+        stance, swing = (chain(self.biped.leg, phase) for phase in (Phase.STANCE, Phase.SWING))
         for t in np.linspace(0.0, stop_time, max(math.ceil(stop_time / g.step_period * per_step), 1) + 1):
             k = step_index(g, t)
-            hip = _hip(g.packed, float(t))
-            swing = _swing_foot(g.packed, k, float(t))
-            for x, z in ((k * g.step_length - c, 0.0), (swing[0] - c, swing[1])):
-                if math.hypot(hip[0] - x, hip[1] + h_a - (z + h_a)) > top:
-                    return float(t), UnreachableError(
-                        f"biped: the ankle target ({x:.4f}, {z + h_a:.4f}) m is {math.hypot(hip[0] - x, hip[1] - z):.4f} m "
-                        f"from the hip, beyond the leg's reach {top:.4f} m (lower gait.hip_height or shorten "
-                        f"gait.step_length)")
+            hip, foot = _hip(g.packed, float(t)), _swing_foot(g.packed, k, float(t))
+            for ch, x, z in ((stance, hip[0] - (k * g.step_length - c), hip[1]),
+                             (swing, foot[0] - c - hip[0], foot[1] - hip[1])):
+                if not _reachable(ch.packed, x, z):
+                    return float(t), unreachable(ch, x, z)
         return None
 
     def commands_into(self, t: float, q: np.ndarray, qd: np.ndarray, normal_force: np.ndarray,

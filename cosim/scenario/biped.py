@@ -159,6 +159,10 @@ class BipedComponent(PythonComponent):
         self._publish(t0)
         self._start = self.values.copy()
 
+    def initial(self, name: str) -> float:
+        """The value of output `name` at the start time (the controller's first command)."""
+        return float(self._start[self.index(name)])
+
     def initial_cable_positions(self) -> np.ndarray:
         """Motor cable references x0 (m) at the start time, shape (2, 9)."""
         x_ref = self._start[self._at[6]:][: 2 * LEG.size].reshape(2, LEG.size)[:, LEG.slice("x_ref")]

@@ -54,8 +54,8 @@ CASES = [
     ("stance past its plan", GOOD.replace("0.5", "1.5"),
      "s.yaml:4: simulation.stop_time: 1.5 s is past the end of the gait plan at 1 s (gait.n_steps 1 x gait.step_period 1 s)"),
     ("plan out of reach mid-run", "name: t\nleg: walking\nleg_parameters: {l1: 0.25, l2: 0.15}\ngait: {clearance: 0.33}\n"
-     "simulation: {stop_time: 2.0}\n", "s.yaml:4: gait: swing leg: target (-0.0240, -0.0950) m is at 0.0980 m from the hip, "
-     "outside the reach [0.1000, 0.4000] m at t = 0.205 s"),
+     "simulation: {stop_time: 2.0}\n", "s.yaml:4: gait: swing leg: target (-0.0382, -0.0912) m is at 0.0988 m from the hip, "
+     "outside the reach [0.1000, 0.4000] m at t = 0.195 s"),
     ("overflowing leg", GOOD + "leg_parameters: {l1: 1e300}\n", "s.yaml:5: leg_parameters.l1: 1e+300 must be <= 10"),
     ("gain beyond the drive", GOOD + "gains: {e2: {Kp: 1e300, Kd: 1}}\n",
      "s.yaml:5: gains.e2.Kp: 1e+303 V/m is outside MotorDrive.Kp's range [0.0, 10000000.0] V/m"),
