@@ -1,9 +1,11 @@
 """Run a scenario: CSV of the recorded outputs plus a JSON sidecar describing the run.
 
 The sidecar ``<csv>.json`` holds the validated scenario, the SHA-256 of the scenario file,
-tool and dependency versions, the algorithm, step, units per column, wall time, real-time
-factor (simulated s per wall-clock s), ``status``: "completed" or "ended early: ...", and
-``health`` (`health.summary`: how physical the run was, its warnings).
+tool and dependency versions, the algorithm, step, units per column, the parameters in
+effect of a leg scenario (``parameters``: every MotorDrive and Muscle FMU parameter, each
+muscle's gains), wall time, real-time factor (simulated s per wall-clock s), ``status``:
+"completed" or "ended early: ...", and ``health`` (`health.summary`: how physical the run
+was, its warnings).
 It is written whether the run completes or not; the partial CSV stays.
 
 Both files are written under temporary names in the output's folder and renamed into place
@@ -28,12 +30,13 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import cosim
-from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ProgressBar, Recorder
+from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, FmuComponent, ProgressBar, Recorder
+from cosim.engine.variables import Causality
 from cosim.errors import Terminated, UserError
 
 from . import health
 from .loader import load_built
-from .system import REPO
+from .system import REPO, Built
 from .systems import engine_algorithm
 
 PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
@@ -74,6 +77,22 @@ def versions() -> dict[str, str]:
             out[name] = "not installed"
     out["cosim"] = cosim.__version__
     return out
+
+
+def parameters_in_effect(scenario, built) -> dict:
+    """What the run used, for captions and reports: every MotorDrive and Muscle parameter
+    (the FMU's default under the scenario's override, in the FMU's unit) and each simulated
+    muscle's PD gains in the paper's units (V/mm, V.s/mm)."""
+    found = {}
+    for component in built.system.components:
+        if isinstance(component, FmuComponent):
+            for key, path, overrides in (("motor", built.models.drive, scenario.motor),
+                                         ("muscle", built.models.muscle, scenario.muscle)):
+                if component.path == path and key not in found:
+                    found[key] = {name: overrides.get(name, v.start) for name, v in component.variables.items()
+                                  if v.causality is Causality.PARAMETER and name not in ("Kp", "Kd")}
+    found["gains"] = {m: scenario.gains_of(m).model_dump() for m in scenario.used_muscles}
+    return found
 
 
 def default_output(scenario_name: str) -> Path:
@@ -231,6 +250,7 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
         "csv": str(csv),
         "components": [c.name for c in built.system.components],
         "warnings": list(built.warnings),
+        "parameters": parameters_in_effect(scenario, built) if isinstance(built, Built) else None,
     }
     start = time.perf_counter()
     failure: BaseException | None = None
