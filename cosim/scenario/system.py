@@ -55,6 +55,7 @@ from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TO
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
+from .biped import BipedComponent, biped_default_outputs
 from .numerics import numerical_warnings
 from .quantities import UnitMismatch, magnitude, pint_unit
 from .schema import GAIN_SI, Scenario
@@ -145,8 +146,8 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
     params = LegParameters(m1=lp.m1, m2=lp.m2, l1=lp.l1, l2=lp.l2, r=lp.r,
                            body_mass=lp.body_mass, gravity=lp.gravity)
     g = s.gait
-    gait = GaitParameters(step_length=g.step_length, step_period=s.step_period, clearance=g.clearance,
-                          hip_height=g.hip_height, n_steps=s.n_steps)
+    gait = GaitParameters(step_length=s.step_length, step_period=s.step_period, clearance=g.clearance,
+                          hip_height=s.hip_height, n_steps=s.n_steps)
     muscle = {**muscle_defaults, **s.muscle}
     K, K3, K_tendon = muscle["K"], muscle["K3"], muscle["K_tendon"]
     control = ControlParameters(
@@ -605,7 +606,8 @@ def joint_drive_start_values(s: Scenario, x0: float, v0: float, defaults: dict[s
 
 
 # The scenario key behind each leg parameter set, for the location of its errors.
-REJECTING_MODELS = {"MuscleParameters": ("muscle",), "LegParameters": ("leg_parameters",),
+REJECTING_MODELS = {"ContactParameters": ("biped", "contact"), "BipedParameters": ("biped",),
+                    "BipedControlParameters": ("walking_control",), "MuscleParameters": ("muscle",), "LegParameters": ("leg_parameters",),
                     "GaitParameters": ("gait",), "DistributionParameters": ("co_contraction",),
                     "ControlParameters": ("control",)}
 
@@ -632,6 +634,8 @@ def build(s: Scenario, base: Path | None = None) -> Built:
             leg = JointDriveLeg(s, muscle_defaults, s.joint_drive.get("k_gear", joint_defaults["k_gear"]))
         elif s.stiffness_control is not None:
             leg = StiffnessControlledLeg(s, muscle_defaults)
+        elif s.leg == "walking":
+            leg = BipedComponent(s, muscle_defaults, lambda t: push_force(s, t, compensated_only=True))
         else:
             leg = LegComponent(s, muscle_defaults)
     except UnreachableError as error:
@@ -706,7 +710,10 @@ def default_outputs(s: Scenario) -> tuple[str, ...]:
     """Figures 5-10: joint angles (actual, planned), joint torques (asked, delivered by the
     muscles), muscle torques T1..T5, force references and forces, cable references and
     positions, voltages, currents, slack flags, stretch, hip (actual, planned, distance),
-    external force; the stance leg's ankle force and centre of pressure."""
+    external force; the stance leg's ankle force and centre of pressure. Walking:
+    `biped.biped_default_outputs`, derived from the biped component's layouts."""
+    if s.leg == "walking":
+        return biped_default_outputs(s, muscle_tag)
     out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.hip_deviation",
            "leg.F_ext_x", "leg.F_ext_z", "leg.stance_leg"]
     if s.legs == 1:
