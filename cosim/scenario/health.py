@@ -31,6 +31,11 @@ GROUND_TOLERANCE = 1e-3
 """m below the ground (z = 0) a point may go before it warns (a compliant contact's penetration)."""
 FRICTION_COEFFICIENT = 0.8
 """mu of the stance leg's foot on the floor (rubber on floor, as the biped's default)."""
+PENETRATION_BOUND = 5e-3
+"""m: how deep the biped's lowest point may sink into the ground (its heels and toes sink about
+1.5 mm standing on one foot, 3.4 mm at the heaviest landing of the shipped walks)."""
+PITCH_BOUND = 0.2
+"""rad: the largest trunk pitch (about 11 deg) a walk that keeps its trunk upright may reach."""
 
 
 @dataclass(frozen=True)
@@ -67,10 +72,16 @@ CHECKS = (
     # the paper's stance leg (ankle pinned): what the ground would have to give the foot
     Check("min_ankle_normal_force", ("leg.ankle_Fz",), "minimum", "N", 0.0, below=True,
           problem="foot pulling the ground"),
-    Check("max_friction_demand", ("leg.friction_demand",), "maximum", "1", FRICTION_COEFFICIENT,
-          problem="foot slipping (friction demand above mu)"),
+    Check("max_friction_demand", ("leg.friction_demand", "leg.friction_demand_*"), "maximum", "1",
+          FRICTION_COEFFICIENT, problem="foot slipping (friction demand above mu)"),
     Check("cop_margin", ("leg.cop_margin",), "minimum", "m", 0.0, below=True,
           problem="centre of pressure outside the foot"),
+    # the biped: its feet on compliant ground, its trunk
+    Check("min_foot_normal_force", ("leg.fz_*",), "minimum", "N", 0.0, below=True,
+          problem="foot pulling the ground"),
+    Check("lowest_body_point", ("leg.lowest_z",), "minimum", "m", -PENETRATION_BOUND, below=True,
+          problem="a body below the ground beyond the contact's penetration"),
+    Check("peak_trunk_pitch", ("leg.pitch",), "peak", "rad", PITCH_BOUND, problem="trunk pitched over"),
 )
 
 CHECK_BY_KEY = {c.key: c for c in CHECKS}

@@ -3,6 +3,8 @@ biped plant and its controller, 18 muscles = 36 real FMUs through the real engin
 checks a researcher makes first, against the plant's own contact forces and the drive FMU's
 own current limit."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -53,3 +55,8 @@ def test_biped_walks_eight_steps_and_recovers_from_the_push(tmp_path):
     assert currents.shape[1] == 18 and currents.abs().max().max() <= i_peak * (1 + 1e-6)
     push = df[(df.time >= 1.6) & (df.time < 1.7)]
     assert push["leg.cop_limited"].mean() > 0.5
+    health = json.loads(out.with_name(out.name + ".json").read_text())["health"]["checks"]
+    for key in ("min_foot_normal_force", "lowest_body_point", "peak_trunk_pitch", "max_friction_demand"):
+        assert health[key]["ok"], (key, health[key])  # the run health agrees with the checks above
+    assert health["lowest_body_point"]["value"] == pytest.approx(df["leg.lowest_z"].min())
+    assert health["peak_trunk_pitch"]["value"] == pytest.approx(df["leg.pitch"].abs().max())
