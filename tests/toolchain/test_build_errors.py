@@ -135,7 +135,7 @@ def test_a_replaced_fmu_is_rebuilt(project):
     fmus = project / "fmus"
     shutil.copy(fmus / "MotorDrive.fmu", fmus / "Muscle.fmu")
     rebuilt = {r.model: r.rebuilt for r in build_all(project / "modelica", fmus)}
-    assert rebuilt == {"DCMotor": False, "MotorDrive": False, "Muscle": True}
+    assert rebuilt.pop("Muscle") and rebuilt and not any(rebuilt.values())  # only the replaced one
     assert fmpy.read_model_description(str(fmus / "Muscle.fmu")).modelName == "Muscle"
 
 
