@@ -15,8 +15,11 @@ A ``Reader`` gets the outputs of many instances in one call (the recorder's read
 FMU after each step), through the same ``Member`` descriptions.
 
 The C source (``native/group.c``) is compiled at first use with ``$CC`` (default gcc) into
-``$XDG_CACHE_HOME/cosim`` (default ``~/.cache/cosim``) under the hash of source and flags,
-written to a temporary file and renamed, so parallel processes share one build. Without a
+``$XDG_CACHE_HOME/cosim`` (default ``~/.cache/cosim``) under the hash of source, flags and
+compiler (its path and ``--version``), written to a temporary file and renamed, so parallel
+processes share one build. The library's SHA-256 is recorded next to it at build time
+(``<library>.sha256``) and checked before every load: a truncated, replaced or planted
+library is rebuilt, never loaded. Without a
 working compiler ``library()`` logs one line and returns None, and the engine steps FMUs
 through Python.
 """
@@ -27,7 +30,6 @@ import functools
 import hashlib
 import logging
 import os
-import shutil
 import subprocess
 import tempfile
 import time
@@ -35,6 +37,7 @@ import weakref
 from ctypes import CDLL, POINTER, Structure, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 
+from cosim import compilers
 from cosim.cache import cache_dir
 
 from .errors import CosimError
@@ -77,28 +80,61 @@ class Member(Structure):
     ]
 
 
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _record(library: Path) -> Path:
+    """The SHA-256 of ``library`` as built, written next to it."""
+    return library.with_name(library.name + ".sha256")
+
+
+def _verified(library: Path) -> bool:
+    """Whether ``library`` is the one built here: it matches the SHA-256 recorded at build
+    time (a truncated library would kill the process with SIGBUS when loaded, a planted one
+    would run its code)."""
+    try:
+        return _record(library).read_text().strip() == _sha256(library)
+    except OSError:
+        return False
+
+
+def _replace_atomically(directory: Path, target: Path, write) -> None:
+    """``write(scratch)`` into a temporary file of ``directory``, then rename it to ``target``."""
+    descriptor, scratch = tempfile.mkstemp(prefix=target.stem, suffix=".tmp", dir=directory)
+    os.close(descriptor)
+    try:
+        write(scratch)
+        os.replace(scratch, target)
+    finally:
+        if os.path.exists(scratch):
+            os.remove(scratch)
+
+
 def build(compiler: str, directory: Path) -> Path:
-    """The compiled library in ``directory``, compiled with ``compiler`` if not there yet."""
-    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()).hexdigest()[:16]
-    library = directory / f"group-{digest}.so"
-    if library.exists():
-        return library
-    if not shutil.which(compiler):
+    """The compiled library in ``directory``, compiled with ``compiler`` unless a verified
+    build of this source, these flags and this compiler is there."""
+    identity = compilers.identity(compiler)
+    if identity is None:
         raise CosimError(f"no C compiler '{compiler}' (set CC)")
+    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()
+                            + identity.encode()).hexdigest()[:16]
+    library = directory / f"group-{digest}.so"
+    if _verified(library):
+        return library
     directory.mkdir(parents=True, exist_ok=True)
     _log.info("compiling the native stepper (first run only) into %s", directory)
     started = time.perf_counter()
-    descriptor, scratch = tempfile.mkstemp(prefix=library.stem, suffix=".tmp", dir=directory)
-    os.close(descriptor)
-    try:
+
+    def compile_into(scratch: str) -> None:
         result = subprocess.run([compiler, *FLAGS, str(SOURCE), "-o", scratch],
                                 capture_output=True, text=True)
         if result.returncode != 0:
             raise CosimError(f"{compiler} failed: {result.stderr.strip()}")
-        os.replace(scratch, library)
-    finally:
-        if os.path.exists(scratch):
-            os.remove(scratch)
+        _replace_atomically(directory, _record(library),
+                            lambda record: Path(record).write_text(_sha256(Path(scratch)) + "\n"))
+
+    _replace_atomically(directory, library, compile_into)
     _log.info("compiled the native stepper in %.1f s", time.perf_counter() - started)
     return library
 
@@ -147,7 +183,8 @@ class Group:
         self._start(self._handle, time, step_size)
 
     def finish(self):
-        """Complete the round; the ComponentError of the first failing member, or None."""
+        """Complete the round; the ComponentError (or TerminationRequested) of the first
+        failing member, or None."""
         failed = self._finish(self._handle)
         if failed < 0:
             return None
