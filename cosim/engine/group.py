@@ -11,6 +11,9 @@ components (Python ones) in between, with the GIL released while waiting in ``fi
 failure is handed back to the failing member's component (``group_failure``), which builds
 the error its own calls would have raised.
 
+A ``Reader`` gets the outputs of many instances in one call (the recorder's read of every
+FMU after each step), through the same ``Member`` descriptions.
+
 The C source (``native/group.c``) is compiled at first use with ``$CC`` (default gcc) into
 ``$XDG_CACHE_HOME/cosim`` (default ``~/.cache/cosim``) under the hash of source, flags and
 compiler (its path and ``--version``), written to a temporary file and renamed, so parallel
@@ -29,11 +32,13 @@ import logging
 import os
 import subprocess
 import tempfile
+import time
 import weakref
 from ctypes import CDLL, POINTER, Structure, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 
 from cosim import compilers
+from cosim.cache import cache_dir
 
 from .errors import CosimError
 
@@ -73,10 +78,6 @@ class Member(Structure):
         ("call", c_int),
         ("status", c_int),
     ]
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
 
 
 def _sha256(path: Path) -> str:
@@ -122,6 +123,8 @@ def build(compiler: str, directory: Path) -> Path:
     if _verified(library):
         return library
     directory.mkdir(parents=True, exist_ok=True)
+    _log.info("compiling the native stepper (first run only) into %s", directory)
+    started = time.perf_counter()
 
     def compile_into(scratch: str) -> None:
         result = subprocess.run([compiler, *FLAGS, str(SOURCE), "-o", scratch],
@@ -132,6 +135,7 @@ def build(compiler: str, directory: Path) -> Path:
                             lambda record: Path(record).write_text(_sha256(Path(scratch)) + "\n"))
 
     _replace_atomically(directory, library, compile_into)
+    _log.info("compiled the native stepper in %.1f s", time.perf_counter() - started)
     return library
 
 
@@ -150,6 +154,8 @@ def _load(compiler: str, directory: Path) -> CDLL | None:
     library.group_finish.restype = c_int
     library.group_free.argtypes = [c_void_p]
     library.group_free.restype = None
+    library.members_get.argtypes = [POINTER(Member), c_int]
+    library.members_get.restype = c_int
     return library
 
 
@@ -188,3 +194,22 @@ class Group:
     def close(self) -> None:
         """Stop the worker thread and free the group (idempotent)."""
         self._close()
+
+
+class Reader:
+    """Gets the outputs of many FMU instances (``members``, from ``group_member(None, handle)``)
+    in one native call; the recorder's read of every FMU per step."""
+
+    def __init__(self, library: CDLL, components: list, members: list[Member]) -> None:
+        self._components = components
+        self._members = (Member * len(members))(*members)
+        self._count = len(members)
+        self._get = library.members_get
+
+    def read(self):
+        """Fill every member's output buffer; the ComponentError of the first failure, or None."""
+        failed = self._get(self._members, self._count)
+        if failed < 0:
+            return None
+        member = self._members[failed]
+        return self._components[failed].group_failure(member.call, member.status)

@@ -1,23 +1,25 @@
 """Observers: notified by the execution after each step; they never sit in stepping code.
 
-``Recorder`` samples chosen variables every n completed steps and hands rows to sinks (``CsvWriter``,
-``Table``); ``Statistics`` accumulates extremes, RMS and time with flags set without
-keeping samples; ``ProgressBar`` shows progress with tqdm. A recorded row is a float64
-array, or an object array (floats, ``str``, ``bytes``) when a STRING or BINARY variable is
-recorded.
+``Recorder`` samples chosen variables every n completed steps and hands rows in blocks to sinks
+(``CsvWriter``, ``ParquetWriter``, ``Table``); ``Statistics`` accumulates extremes, RMS and
+time with flags set without keeping samples; both read through a ``Gather``; ``ProgressBar``
+shows progress. Recorded rows are float64, or objects (floats, ``str``, ``bytes``) when a
+STRING or BINARY variable is recorded (read through ``resolve_objects``, not the gather).
 """
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, TextIO
+from typing import BinaryIO, Protocol
 
 import numpy as np
-from tqdm import tqdm
+import orjson
 
+from cosim import progress
+
+from . import group
 from .errors import ConfigurationError
 from .system import System, VariableRef
 from .variables import VariableType
@@ -55,12 +57,13 @@ class Observer(Protocol):
 
 
 class Sink(Protocol):
-    """Destination of recorded rows ``[time, value, ...]``; ``types``: the type of each
-    column after time."""
+    """Destination of recorded rows ``[time, value, ...]``, handed over in blocks (2-D arrays,
+    one row per recorded step; the array is reused after ``write`` returns)."""
 
-    def begin(self, columns: tuple[str, ...], types: tuple[VariableType, ...] = ()) -> None: ...
+    def begin(self, columns: tuple[str, ...], types: tuple[VariableType, ...] = ()) -> None:
+        """``types``: the type of each column after time."""
 
-    def write(self, row: np.ndarray) -> None: ...
+    def write(self, rows: np.ndarray) -> None: ...
 
     def finish(self) -> None: ...
 
@@ -69,50 +72,55 @@ class Sink(Protocol):
 
 @dataclass(eq=False)
 class _Probe:
-    """The recorded variables of one component and where they go in the row."""
+    """Variables of one component read through its own ``get`` into ``values``."""
 
     component: object
     handle: object
     values: np.ndarray
-    columns: np.ndarray
-    objects: object = None
-    """The handle of the component's STRING / BINARY variables (None: none)."""
-    object_columns: np.ndarray | None = None
 
 
-def _probes(system: System, variables: Sequence[str], first_column: int = 0) -> list[_Probe]:
-    """Probes reading ``variables`` ("component.variable") into the columns ``first_column``,
-    ``first_column + 1``, ... of a row, one probe (one get call, and one for its STRING /
-    BINARY variables) per component."""
-    grouped: dict[str, list[tuple[int, str, bool]]] = {}
-    for column, reference in enumerate(variables, start=first_column):
-        _, variable = system.variable(reference)
-        grouped.setdefault(VariableRef.parse(reference).component, []).append(
-            (column, variable.name, variable.type.numeric))
-    probes = []
-    for name, entries in grouped.items():
-        component = system.components[system.position(name)]
-        numbers = [(column, variable) for column, variable, numeric in entries if numeric]
-        objects = [(column, variable) for column, variable, numeric in entries if not numeric]
-        values = np.zeros(len(numbers))
-        probes.append(_Probe(
-            component=component,
-            handle=component.resolve([variable for _, variable in numbers], values),
-            values=values,
-            columns=np.array([column for column, _ in numbers], dtype=np.intp),
-            objects=component.resolve_objects([variable for _, variable in objects]) if objects else None,
-            object_columns=np.array([column for column, _ in objects], dtype=np.intp),
-        ))
-    return probes
+class Gather:
+    """Reads ``variables`` ("component.variable") of a system into a float array, in order:
+    every FMU's in one native call (`group.Reader`; per component through Python without a
+    C compiler), every other component's through its ``get``, then one ``take``."""
 
+    def __init__(self, system: System, variables: Sequence[str]) -> None:
+        grouped: dict[str, list[tuple[int, str]]] = {}
+        for column, reference in enumerate(variables):
+            _, variable = system.variable(reference)
+            grouped.setdefault(VariableRef.parse(reference).component, []).append((column, variable.name))
+        components = [system.components[system.position(name)] for name in grouped]
+        library = group.library() if any(c.steps_natively for c in components) else None
+        self._gathered = np.zeros(len(variables))
+        self._order = np.zeros(len(variables), dtype=np.intp)
+        self._probes: list[_Probe] = []
+        self._handles = []  # the native members point into them
+        readers, members, offset = [], [], 0
+        for component, entries in zip(components, grouped.values()):
+            values = self._gathered[offset:offset + len(entries)]
+            for position, (column, _) in enumerate(entries):
+                self._order[column] = offset + position
+            offset += len(entries)
+            handle = component.resolve([variable for _, variable in entries], values)
+            member = component.group_member(None, handle) if (
+                library is not None and component.steps_natively) else None
+            if member is not None:  # None: a type the native reader does not get (not Float64)
+                readers.append(component)
+                members.append(member)
+                self._handles.append(handle)
+            else:
+                self._probes.append(_Probe(component, handle, values))
+        self._reader = group.Reader(library, readers, members) if members else None
 
-def _read(probes: list[_Probe], row: np.ndarray) -> None:
-    for probe in probes:
-        probe.component.get(probe.handle, probe.values)
-        row[probe.columns] = probe.values
-        if probe.objects is not None:
-            for column, value in zip(probe.object_columns, probe.component.get_objects(probe.objects)):
-                row[column] = value
+    def read(self, out: np.ndarray) -> None:
+        """The current values into ``out`` (contiguous float64, one per variable)."""
+        for probe in self._probes:
+            probe.component.get(probe.handle, probe.values)
+        if self._reader is not None:
+            failure = self._reader.read()
+            if failure is not None:
+                raise failure
+        self._gathered.take(self._order, out=out)
 
 
 class Recorder:
@@ -120,9 +128,12 @@ class Recorder:
 
     Steps are counted as they are notified, so a variable-step run records every
     ``every``-th accepted step. The initial values and the final step are always recorded.
+    Rows are buffered and handed to the sinks ``block_rows`` at a time (and whatever is
+    buffered when the run finishes or ends early); each row is read by a `Gather`.
     """
 
-    def __init__(self, variables: Sequence[str], sinks: Sequence[Sink], every: int = 1) -> None:
+    def __init__(self, variables: Sequence[str], sinks: Sequence[Sink], every: int = 1,
+                 block_rows: int = 100) -> None:
         if every < 1:
             raise ConfigurationError(f"recording interval must be at least 1 step, not {every}")
         self.variables = tuple(variables)
@@ -131,88 +142,135 @@ class Recorder:
         self.types: dict[str, VariableType] = {}
         self._sinks = tuple(sinks)
         self._every = every
-        self._probes: list[_Probe] = []
-        self._row = np.zeros(len(self.columns))
+        self._block = np.zeros((max(1, block_rows), len(self.columns)))
+        self._filled = 0
+        self._gather: Gather | None = None
         self._last_step = 0
         self._count = 0
 
     def simulation_started(self, run: RunInfo) -> None:
         self.units = {"time": "s"}
-        self.types = {"time": VariableType.REAL}
+        types = []
         for reference in self.variables:
             _, variable = run.system.variable(reference)
-            self.units[reference], self.types[reference] = variable.unit, variable.type
-        self._probes = _probes(run.system, self.variables, first_column=1)
-        numeric = all(t.numeric for t in self.types.values())
-        self._row = np.zeros(len(self.columns), dtype=np.float64 if numeric else object)
+            self.units[reference] = variable.unit
+            types.append(variable.type)
+        self.types = dict(zip(self.variables, types))
+        numeric = [reference for reference, kind in zip(self.variables, types) if kind.numeric]
+        self._numbers = np.zeros(len(numeric))
+        self._number_columns = np.array([1 + i for i, kind in enumerate(types) if kind.numeric], dtype=np.intp)
+        self._objects = []
+        for column, (reference, kind) in enumerate(zip(self.variables, types), start=1):
+            if not kind.numeric:
+                component, variable = run.system.variable(reference)
+                self._objects.append((column, component, component.resolve_objects([variable.name])))
+        self._block = np.zeros(self._block.shape, dtype=object if self._objects else np.float64)
+        self._gather = Gather(run.system, numeric)
         self._last_step = run.step_count
         self._count = 0
+        self._filled = 0
         for sink in self._sinks:
-            sink.begin(self.columns, tuple(self.types[v] for v in self.variables))
+            sink.begin(self.columns, tuple(types))
 
     def step_completed(self, step: int, time: float) -> None:
         count = self._count
         self._count = count + 1
         if count % self._every and step != self._last_step:
             return
-        row = self._row
+        row = self._block[self._filled]
         row[0] = time
-        _read(self._probes, row)
-        for sink in self._sinks:
-            sink.write(row)
+        if self._objects:
+            self._gather.read(self._numbers)
+            row[self._number_columns] = self._numbers
+            for column, component, handle in self._objects:
+                row[column] = component.get_objects(handle)[0]
+        else:
+            self._gather.read(row[1:])
+        self._filled += 1
+        if self._filled == len(self._block):
+            self._hand_over()
+
+    def _hand_over(self) -> None:
+        if self._filled:
+            for sink in self._sinks:
+                sink.write(self._block[:self._filled])
+            self._filled = 0
 
     def simulation_finished(self, time: float) -> None:
+        self._hand_over()
         for sink in self._sinks:
             sink.finish()
 
     def simulation_aborted(self, time: float, reason: str) -> None:
+        self._hand_over()
         for sink in self._sinks:
             sink.abort(time, reason)
 
 
-class CsvWriter:
-    """Writes rows to a CSV file as they come (header ``time,component.variable,...``).
+def csv_rows(rows: np.ndarray) -> bytes:
+    """CSV lines of float64 ``rows``, every value as Python's ``repr`` writes it (the shortest
+    string that reads back to the same double): exact, and byte-identical to a
+    ``",".join(map(repr, row))`` writer.
 
-    Float values are written with ``repr`` (shortest exact round trip), so equal runs give
-    byte-identical files; integers and enumerations as whole numbers, Booleans as 0/1,
-    strings in double quotes (a quote doubled, RFC 4180), binaries as hexadecimal digits. The file is flushed every ``flush_every`` rows; a run that ends
-    early appends ``# run ended early at t=... s: <reason>``, which
-    ``pandas.read_csv(path, comment="#")`` skips.
+    orjson (Rust, ~15x faster than ``repr``) prints the same shortest digits in the same layout
+    for every finite value except 1e-9 <= |x| < 1e-4 (``0.00001`` for 1e-05, ``1e-7`` for
+    1e-07) and writes inf/nan as ``null``: those values go through orjson as NaN and their
+    ``repr`` replaces the ``null`` (tests/engine/test_observers.py checks the whole range
+    against ``repr``). pyarrow's CSV writer prints shortest doubles too, but in another layout
+    (``1`` for 1.0) and 5x slower than orjson."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    magnitude = np.abs(rows)
+    other = (magnitude < 1e-4) & (magnitude >= 1e-9) | ~np.isfinite(rows)
+    marked = np.where(other, np.nan, rows)
+    text = b"\n".join([orjson.dumps(row, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1] for row in marked])
+    if other.any():
+        pieces = text.split(b"null")
+        merged = [b""] * (2 * len(pieces) - 1)
+        merged[0::2] = pieces
+        merged[1::2] = "\0".join(map(repr, rows[other].tolist())).encode().split(b"\0")
+        text = b"".join(merged)
+    return text + b"\n"
+
+
+class CsvWriter:
+    """Writes rows to a CSV file block by block (header ``time,component.variable,...``),
+    flushed after every block.
+
+    Float values are written as ``repr`` writes them (`csv_rows`: shortest exact round trip),
+    so equal runs give byte-identical files; integers and enumerations as whole numbers,
+    Booleans as 0/1, strings in double quotes (a quote doubled, RFC 4180), binaries as
+    hexadecimal digits. A run that ends early appends
+    ``# run ended early at t=... s: <reason>``, which ``pandas.read_csv(path, comment="#")`` skips.
     """
 
-    def __init__(self, path: str | Path, flush_every: int = 1) -> None:
+    def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._flush_every = flush_every
-        self._file: TextIO | None = None
-        self._unflushed = 0
+        self._file: BinaryIO | None = None
         self._formats: tuple | None = None
-        """Per column, its formatter; None if every column is a float (``repr``)."""
+        """Per column, its formatter; None if every column is a float (`csv_rows`)."""
 
     def begin(self, columns: tuple[str, ...], types: tuple[VariableType, ...] = ()) -> None:
-        self._file = self.path.open("w", encoding="utf-8", newline="\n")
-        self._file.write(",".join(columns) + "\n")
+        self._file = self.path.open("wb")
+        self._file.write((",".join(columns) + "\n").encode("utf-8"))
         self._file.flush()
         self._formats = None
-        if not all(t.continuous for t in types):
+        if not all(kind.continuous for kind in types):
             self._formats = (repr, *map(_formatter, types))
 
-    def write(self, row: np.ndarray) -> None:
+    def write(self, rows: np.ndarray) -> None:
         if self._formats is None:
-            text = ",".join(map(repr, row.tolist()))
+            self._file.write(csv_rows(rows))
         else:
-            text = ",".join(f(v) for f, v in zip(self._formats, row.tolist()))
-        self._file.write(text + "\n")
-        self._unflushed += 1
-        if self._unflushed >= self._flush_every:
-            self._file.flush()
-            self._unflushed = 0
+            self._file.write("".join(",".join(f(v) for f, v in zip(self._formats, row)) + "\n"
+                                     for row in rows.tolist()).encode("utf-8"))
+        self._file.flush()
 
     def finish(self) -> None:
         self._file.close()
 
     def abort(self, time: float, reason: str) -> None:
         one_line = " ".join(reason.split())
-        self._file.write(f"# run ended early at t={time!r} s: {one_line}\n")
+        self._file.write(f"# run ended early at t={time!r} s: {one_line}\n".encode("utf-8"))
         self._file.close()
 
 
@@ -227,20 +285,77 @@ def _formatter(kind: VariableType):
     return lambda value: str(int(value))
 
 
+ENDED_EARLY_KEY = b"cosim.ended_early"
+"""Parquet key-value metadata of a run that ended early: ``t=... s: <reason>``."""
+
+
+class ParquetWriter:
+    """Writes rows to a Parquet file (float64 columns ``time``, ``component.variable``, ...),
+    one row group per ``group_rows`` rows: compact and fast to read for large runs. A run that
+    ends early keeps its rows and records ``t=... s: <reason>`` under the file's key-value
+    metadata ``cosim.ended_early``. Needs pyarrow (``pip install cosim[parquet]``)."""
+
+    def __init__(self, path: str | Path, group_rows: int = 10000) -> None:
+        try:
+            import pyarrow
+            import pyarrow.parquet
+        except ImportError:
+            raise ConfigurationError("Parquet output needs pyarrow: pip install 'cosim[parquet]'") from None
+        self._pa, self._pq = pyarrow, pyarrow.parquet
+        pyarrow.array(np.zeros(1))  # the first conversion loads pyarrow's pandas shim (~1 s): not in the run
+        self.path = Path(path)
+        self._group_rows = group_rows
+        self._pending: list[np.ndarray] = []
+        self._rows = 0
+        self._writer = None
+        self._schema = None
+
+    def begin(self, columns: tuple[str, ...], types: tuple[VariableType, ...] = ()) -> None:
+        objects = [name for name, kind in zip(columns[1:], types) if not kind.numeric]
+        if objects:
+            raise ConfigurationError(f"Parquet output records numbers only, not {', '.join(objects)} "
+                                     "(string / binary): use CSV")
+        self._schema = self._pa.schema([(name, self._pa.float64()) for name in columns])
+        self._writer = self._pq.ParquetWriter(self.path, self._schema)
+        self._pending, self._rows = [], 0
+
+    def write(self, rows: np.ndarray) -> None:
+        self._pending.append(rows.copy())
+        self._rows += len(rows)
+        if self._rows >= self._group_rows:
+            self._write_group()
+
+    def _write_group(self) -> None:
+        if self._pending:
+            block = np.concatenate(self._pending)
+            columns = [self._pa.array(np.ascontiguousarray(column)) for column in block.T]
+            self._writer.write_table(self._pa.Table.from_arrays(columns, schema=self._schema))
+            self._pending, self._rows = [], 0
+
+    def finish(self) -> None:
+        self._write_group()
+        self._writer.close()
+
+    def abort(self, time: float, reason: str) -> None:
+        self._write_group()
+        self._writer.add_key_value_metadata({ENDED_EARLY_KEY: f"t={time!r} s: {' '.join(reason.split())}"})
+        self._writer.close()
+
+
 class Table:
     """Keeps recorded rows in memory: ``times`` (s) and ``values`` (rows x variables)."""
 
     def __init__(self) -> None:
         self.columns: tuple[str, ...] = ()
-        self._rows: list[np.ndarray] = []
+        self._blocks: list[np.ndarray] = []
         self.ended_early: str | None = None
 
     def begin(self, columns: tuple[str, ...], types: tuple[VariableType, ...] = ()) -> None:
         self.columns = columns
-        self._rows = []
+        self._blocks = []
 
-    def write(self, row: np.ndarray) -> None:
-        self._rows.append(row.copy())
+    def write(self, rows: np.ndarray) -> None:
+        self._blocks.append(rows.copy())
 
     def finish(self) -> None:
         pass
@@ -249,16 +364,21 @@ class Table:
         self.ended_early = reason
 
     @property
+    def rows(self) -> np.ndarray:
+        """Every recorded row ``[time, value, ...]`` (rows x columns)."""
+        return np.concatenate(self._blocks) if self._blocks else np.zeros((0, len(self.columns)))
+
+    @property
     def times(self) -> np.ndarray:
-        return np.array([row[0] for row in self._rows])
+        return self.rows[:, 0]
 
     @property
     def values(self) -> np.ndarray:
-        return np.array([row[1:] for row in self._rows]).reshape(len(self._rows), -1)
+        return self.rows[:, 1:]
 
     def column(self, variable: str) -> np.ndarray:
         """Recorded values of ``variable`` ("component.variable")."""
-        return np.array([row[self.columns.index(variable)] for row in self._rows])
+        return self.rows[:, self.columns.index(variable)]
 
 
 @dataclass(frozen=True)
@@ -300,10 +420,10 @@ class Statistics:
     def simulation_started(self, run: RunInfo) -> None:
         n = len(self.variables)
         for reference in (*self.variables, *self._constant_names):
-            if not run.system.variable(reference)[1].type.numeric:
-                raise ConfigurationError(f"statistics of '{reference}': it is "
-                                         f"{run.system.variable(reference)[1].type.value}, not a number")
-        self._probes = _probes(run.system, self.variables)
+            kind = run.system.variable(reference)[1].type
+            if not kind.numeric:
+                raise ConfigurationError(f"statistics of '{reference}': it is {kind.value}, not a number")
+        self._gather = Gather(run.system, self.variables)
         self._row, self._previous = np.zeros(n), np.zeros(n)
         self._minimum, self._maximum = np.full(n, np.inf), np.full(n, -np.inf)
         self._time_of_minimum, self._time_of_maximum = np.zeros(n), np.zeros(n)
@@ -312,19 +432,19 @@ class Statistics:
         self._time: float | None = None
         self.duration = 0.0
         values = np.zeros(len(self._constant_names))
-        _read(_probes(run.system, self._constant_names), values)
+        Gather(run.system, self._constant_names).read(values)
         self.constants = dict(zip(self._constant_names, values.tolist()))
 
     def step_completed(self, step: int, time: float) -> None:
         row, previous = self._previous, self._row  # swap: the last sample becomes the previous
         self._row, self._previous = row, previous
-        _read(self._probes, row)
+        self._gather.read(row)
         if self._time is not None:
             dt = time - self._time
             self.duration += dt
             self._square += dt * previous * previous
-            for k, group in enumerate(self._groups.values()):
-                if np.any(previous[group] > 0.5):
+            for k, flagged in enumerate(self._groups.values()):
+                if np.any(previous[flagged] > 0.5):
                     self._flag_time[k] += dt
         self._time = time
         lower, higher = row < self._minimum, row > self._maximum
@@ -351,17 +471,17 @@ class Statistics:
 
 
 class ProgressBar:
-    """A tqdm bar over the run (in ticks of the time base); hidden when stderr is not a terminal or ``disable``."""
+    """Progress over the run (in ticks of the time base): `cosim.progress.bar`, a tqdm bar in a
+    terminal, a line every few seconds otherwise; ``disable``: True off, False on, None unless quiet."""
 
     def __init__(self, disable: bool | None = None, updates: int = 200) -> None:
-        self._disable = disable
+        self._enabled = None if disable is None else not disable
         self._updates = updates
-        self._bar: tqdm | None = None
+        self._bar = None
         self._stride = 1
 
     def simulation_started(self, run: RunInfo) -> None:
-        disable = not sys.stderr.isatty() if self._disable is None else self._disable
-        self._bar = tqdm(total=run.step_count, unit="step", disable=disable, file=sys.stderr)
+        self._bar = progress.bar(run.step_count, "run", "step", self._enabled)
         self._stride = max(1, run.step_count // self._updates)
 
     def step_completed(self, step: int, time: float) -> None:

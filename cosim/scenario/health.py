@@ -1,9 +1,10 @@
 """Run health: how physical a run was, computed for every run whatever its `outputs:` list.
 
 The checks are data: each `Check` names the variables it watches ("component.variable"
-patterns, fnmatch on each part), the statistic it takes of each, and a limit, either a number or the
-name of a parameter of each matched component (read from the FMU after initialisation, so
-a scenario's `motor:` overrides count). A check whose patterns match no variable of the run's
+patterns, fnmatch on each part), the statistic it takes of each, and a limit, either a number
+or the name of a parameter of each matched component or of a sub-model of it (a JointDrive's
+drive.I_peak), read from the FMU after initialisation, so a scenario's `motor:` overrides
+count. A check whose patterns match no variable of the run's
 system is left out (the stance-only ankle checks in walking, the ground signals before the
 biped records them): to check a new signal, add a row to `CHECKS`.
 
@@ -30,6 +31,11 @@ GROUND_TOLERANCE = 1e-3
 """m below the ground (z = 0) a point may go before it warns (a compliant contact's penetration)."""
 FRICTION_COEFFICIENT = 0.8
 """mu of the stance leg's foot on the floor (rubber on floor, as the biped's default)."""
+PENETRATION_BOUND = 5e-3
+"""m: how deep the biped's lowest point may sink into the ground (its heels and toes sink about
+1.5 mm standing on one foot, 3.4 mm at the heaviest landing of the shipped walks)."""
+PITCH_BOUND = 0.2
+"""rad: the largest trunk pitch (about 11 deg) a walk that keeps its trunk upright may reach."""
 
 
 @dataclass(frozen=True)
@@ -66,10 +72,16 @@ CHECKS = (
     # the paper's stance leg (ankle pinned): what the ground would have to give the foot
     Check("min_ankle_normal_force", ("leg.ankle_Fz",), "minimum", "N", 0.0, below=True,
           problem="foot pulling the ground"),
-    Check("max_friction_demand", ("leg.friction_demand",), "maximum", "1", FRICTION_COEFFICIENT,
-          problem="foot slipping (friction demand above mu)"),
+    Check("max_friction_demand", ("leg.friction_demand", "leg.friction_demand_*"), "maximum", "1",
+          FRICTION_COEFFICIENT, problem="foot slipping (friction demand above mu)"),
     Check("cop_margin", ("leg.cop_margin",), "minimum", "m", 0.0, below=True,
           problem="centre of pressure outside the foot"),
+    # the biped: its feet on compliant ground, its trunk
+    Check("min_foot_normal_force", ("leg.fz_*",), "minimum", "N", 0.0, below=True,
+          problem="foot pulling the ground"),
+    Check("lowest_body_point", ("leg.lowest_z",), "minimum", "m", -PENETRATION_BOUND, below=True,
+          problem="a body below the ground beyond the contact's penetration"),
+    Check("peak_trunk_pitch", ("leg.pitch",), "peak", "rad", PITCH_BOUND, problem="trunk pitched over"),
 )
 
 CHECK_BY_KEY = {c.key: c for c in CHECKS}
@@ -95,10 +107,18 @@ def watches(system: System, checks: tuple[Check, ...] = CHECKS) -> list[Watch]:
                         if any(fnmatchcase(c, pc) and fnmatchcase(v, pv) for pc, pv in patterns))
         if not matched:
             continue
-        limits = tuple(f"{n.partition('.')[0]}.{check.limit}" if isinstance(check.limit, str) else check.limit
-                       for n in matched)
+        limits = tuple(_parameter(system, n.partition(".")[0], check.limit) if isinstance(check.limit, str)
+                       else check.limit for n in matched)
         out.append(Watch(check, matched, limits))
     return out
+
+
+def _parameter(system: System, component: str, name: str) -> str:
+    """"component.name", or the parameter of that name in a sub-model of the component
+    (a JointDrive's drive.I_peak)."""
+    variables = system.components[system.position(component)].variables
+    found = name if name in variables else next((v for v in variables if v.endswith("." + name)), name)
+    return f"{component}.{found}"
 
 
 def observer(bound: list[Watch]) -> Statistics:
@@ -148,7 +168,7 @@ def summary(bound: list[Watch], stats: Statistics, coupling: CouplingStatistics 
                             f"{_format(limit, c.unit)}")
     initialization = None
     if coupling is not None:
-        loops = [vars(loop) for loop in getattr(coupling, "algebraic_loops", ())]
+        loops = [vars(loop) for loop in coupling.algebraic_loops]
         initialization = {"settled": coupling.initialization_settled, "passes": coupling.initialization_passes,
                           "algebraic_loops": loops}
         if not coupling.initialization_settled:

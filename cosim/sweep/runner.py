@@ -35,6 +35,8 @@ import pandas as pd
 
 from cosim.compare import read_results
 from cosim.errors import Terminated, UserError
+from cosim.progress import bar as progress_bar
+from cosim.scenario.quantities import magnitude
 from cosim.scenario.run import OutputError, RunInterrupted, RunTerminated, lock_path, sidecar_path
 
 from . import metrics as metrics_
@@ -59,7 +61,7 @@ def push_start(run: Run) -> float:
 
 
 def v_max(run: Run, default: float) -> float:
-    return float(run.scenario.motor.get("V_max", default))
+    return magnitude(run.scenario.motor.get("V_max", default), "V")
 
 
 def run_task(task: dict) -> dict:
@@ -174,12 +176,6 @@ def _tasks(plan: Plan) -> tuple[dict[str, dict], dict[str, dict]]:
     return todo, reused
 
 
-def _progress(total: int, progress: bool | None):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc="sweep", unit="run", disable=None if progress is None else not progress)
-
-
 def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = None, serial: bool = False,
             n_workers: int = 2) -> SweepResult:
     """Run the plan's pending runs: on the Dask scheduler at `scheduler`, else on a new
@@ -192,7 +188,7 @@ def execute(plan: Plan, scheduler: str | None = None, progress: bool | None = No
     except OSError as error:
         raise OutputError(f"output folder {plan.output}: cannot create {plan.runs_dir}: {error.strerror}") from None
     stopped: KeyboardInterrupt | None = None
-    with _progress(len(todo), progress) as bar:
+    with progress_bar(len(todo), "sweep", "run", progress) as bar:
         try:
             if serial:
                 for run, task in todo.items():

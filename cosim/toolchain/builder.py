@@ -15,16 +15,20 @@ from __future__ import annotations
 import hashlib
 import importlib.metadata
 import json
+import logging
 import os
 import shutil
 import subprocess
 import tempfile
+import time
 import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from cosim import __version__, compilers
+import cosim
+from cosim import __version__, compilers, progress
+from cosim.cache import cache_dir
 from cosim.errors import UserError
 from cosim.toolchain import codegen, frontend, model_description, symbolic
 
@@ -35,6 +39,28 @@ FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.
                3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 CACHE_FILE = ".build-hashes.json"
+PACKAGE = Path(cosim.__file__).resolve().parent
+FMU_DIR_VARIABLE = "COSIM_FMU_DIR"
+
+_log = logging.getLogger(__name__)
+
+
+def modelica_dir() -> Path:
+    """The project's Modelica models: ``cosim/modelica`` of an installed package (the wheel
+    ships the repository's ``modelica/`` there), else ``modelica/`` of the source checkout."""
+    installed = PACKAGE / "modelica"
+    return installed if installed.is_dir() else PACKAGE.parent / "modelica"
+
+
+def fmu_dir() -> Path:
+    """Where the FMUs are built on demand: ``$COSIM_FMU_DIR`` if set; else ``fmus/`` of the
+    source checkout; else (an installed package) ``~/.cache/cosim/fmus/<cosim version>``
+    (``$XDG_CACHE_HOME`` moves ``~/.cache``)."""
+    if os.environ.get(FMU_DIR_VARIABLE):
+        return Path(os.environ[FMU_DIR_VARIABLE])
+    if (PACKAGE / "modelica").is_dir():
+        return cache_dir() / "fmus" / __version__
+    return PACKAGE.parent / "fmus"
 
 
 class ToolchainError(UserError):
@@ -179,9 +205,17 @@ def build_all(modelica_dir: Path, out_dir: Path, fmi_version: int = 2, force: bo
         return results
     for model_file, _, _ in stale:  # every source is checked before anything is compiled
         frontend.load(model_file)
+    c_compiler()  # no compiler: said before any build starts
     out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=".build-", dir=out_dir) as scratch:
-        built = [build_fmu(model_file, Path(scratch), fmi_version) for model_file, _, _ in stale]
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=out_dir) as scratch, \
+            progress.bar(len(stale), "build", "FMU") as done:
+        built = []
+        for model_file, fmu, _ in stale:
+            _log.info("building FMU %s from %s into %s", model_file.stem, model_file, out_dir)
+            started = time.perf_counter()
+            built.append(build_fmu(model_file, Path(scratch), fmi_version))
+            _log.info("built %s in %.1f s", fmu.name, time.perf_counter() - started)
+            done.update()
         for (model_file, fmu, digest), new in zip(stale, built):
             cache[fmu.name] = {"inputs": digest, "compiler": compiler, "sha256": _sha256(new)}
             new.replace(fmu)

@@ -266,9 +266,9 @@ def test_native_stepper_falls_back_per_fmu_with_identical_results(test_fmus):
     native, seen = run(True)
     python, unseen = run(False)
     assert all(seen) and not any(unseen)
-    assert native._rows and all(
-        [repr(v) for v in a] == [repr(v) for v in b] for a, b in zip(native._rows, python._rows))
-    assert len(native._rows) == len(python._rows) == round(STOP / STEP) + 1
+    assert len(native.rows) and all(
+        [repr(v) for v in a] == [repr(v) for v in b] for a, b in zip(native.rows, python.rows))
+    assert len(native.rows) == len(python.rows) == round(STOP / STEP) + 1
 
 
 def test_mismatched_types_are_one_line_naming_both_ends(test_fmus):
