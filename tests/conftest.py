@@ -33,6 +33,14 @@ def fmu_dirs(tmp_path_factory) -> dict[int, Path]:
     return dirs
 
 
+@pytest.fixture(scope="session", autouse=True)
+def project_fmus() -> None:
+    """The project's own fmus/ up to date before any test, as `cosim run` would build them on
+    demand: a test that counts the lines a command prints then does not meet the one-time
+    "building FMU ..." messages of whichever test happens to run first."""
+    build_all(MODELICA, ROOT / "fmus")
+
+
 @pytest.fixture(scope="session")
 def fmu_dir(fmu_dirs, fmi_version) -> Path:
     return fmu_dirs[fmi_version]
