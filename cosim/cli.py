@@ -97,10 +97,17 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _convergence(args: argparse.Namespace) -> int:
-    from cosim.scenario import convergence
+    from cosim.scenario import convergence, systems
     from cosim.scenario.loader import load_built
 
-    scenario, _, _ = load_built(args.scenario)
+    scenario, built, _ = load_built(args.scenario)
+    signals = None
+    if isinstance(scenario, systems.SystemScenario):
+        scenario = systems.absolute(scenario, args.scenario.parent)
+        signals = convergence.default_signals(built, args.signals)
+    elif args.signals:
+        raise convergence.ConvergenceError("--signals is for system scenarios: a leg scenario's errors are its hip "
+                                           "position, joint angles and muscle forces against the monolithic solution")
     if args.stop_time is not None:
         scenario = convergence.with_simulation(scenario, stop_time=args.stop_time)
     try:
@@ -115,12 +122,13 @@ def _convergence(args: argparse.Namespace) -> int:
         tolerances = [float(t) for t in args.tolerances.split(",")] if args.tolerances else []
     except ValueError:
         raise UserError(f"--tolerances takes comma-separated numbers, got {args.tolerances!r}") from None
-    table, reference = convergence.study(scenario, steps, runs, tolerances)
+    table, reference = convergence.study(scenario, steps, runs, tolerances, signals=signals)
     args.output.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.output / "convergence.csv", index=False)
-    reference.to_csv(args.output / "monolithic.csv", index=False)
-    convergence.plot(table, args.output / "convergence.png")
-    print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    reference.table.to_csv(args.output / reference.file_name, index=False)
+    convergence.plot(table, args.output / "convergence.png", reference)
+    print(f"reference: {reference.description}")
+    print(table.drop(columns=["reference"]).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(args.output / "convergence.csv")
     return 0
 
@@ -271,14 +279,17 @@ def _parser() -> argparse.ArgumentParser:
                      help=f"exit with code {STRICT_EXIT} when the run completed with run-health warnings")
     run.set_defaults(handler=_run)
 
-    convergence = commands.add_parser("convergence", help="co-simulation error against the monolithic reference, per step and algorithm")
-    convergence.add_argument("scenario", type=Path, help="scenario YAML file (stance leg)")
+    convergence = commands.add_parser("convergence", help="co-simulation error against a reference (a leg: the "
+                                      "monolithic solution; a system: a 16x finer step), per step and algorithm")
+    convergence.add_argument("scenario", type=Path, help="scenario YAML file (stance leg, or a system scenario / .ssp)")
     convergence.add_argument("--steps", default="0.004,0.002,0.001,0.0005", help="communication steps in s, comma-separated")
     convergence.add_argument("--algorithms", default="jacobi,gauss_seidel",
                              help="comma-separated ALGORITHM[:EXTRAPOLATION], e.g. jacobi,jacobi:1,gauss_seidel")
     convergence.add_argument("--tolerances", default="",
                              help="also run error-controlled variable steps at these relative tolerances, comma-separated")
     convergence.add_argument("--stop-time", type=float, default=None, help="shorter horizon in s (default: the scenario's)")
+    convergence.add_argument("--signals", default=None, metavar="A.X,B.Y",
+                             help="system scenario: the signals whose error is measured (default: every connected output)")
     convergence.add_argument("-o", "--output", type=Path, default=Path("out/convergence"), help="folder for the table and plot")
     convergence.set_defaults(handler=_convergence)
 

@@ -280,16 +280,24 @@ def read(file: str | Path) -> str:
         raise ScenarioError(f"{file}:{line}: not UTF-8 text (byte 0x{data[error.start]:02x})") from None
 
 
+def build(scenario: Scenario | systems.SystemScenario, base: Path):
+    """The `system.Built` of a leg scenario or the `systems.BuiltSystem` of a system
+    scenario, files relative to `base`; a mistake as `system.ModelError` or
+    `systems.SystemScenarioError` (both: key path, message)."""
+    from .system import build as build_leg
+
+    if isinstance(scenario, systems.SystemScenario):
+        return systems.build_system(scenario, base)
+    return build_leg(scenario, base)
+
+
 def check(scenario: Scenario | systems.SystemScenario, doc: Document):
     """Build the system once to check names against the models; returns the `Built` (or
     `systems.BuiltSystem`), its warnings as 'file:line: key: message' lines."""
-    from .system import ModelError, build
+    from .system import ModelError
 
     try:
-        if isinstance(scenario, systems.SystemScenario):
-            built = systems.build_system(scenario, doc.file.parent)
-        else:
-            built = build(scenario, doc.file.parent)
+        built = build(scenario, doc.file.parent)
     except (ModelError, systems.SystemScenarioError) as error:
         raise doc.error(error.path, error.message) from None
     built.warnings = [f"{doc.file}:{doc.line(path)}: {format_path(path)}: {message}" for path, message in built.warnings]

@@ -169,6 +169,18 @@ def from_ssp(package: Path) -> SystemScenario:
     return SystemScenario(name=name, system=SystemSpec(ssp=str(package.resolve())), simulation=simulation)
 
 
+def absolute(s: SystemScenario, base: Path) -> SystemScenario:
+    """`s` with its FMU and SSP files as absolute paths (given relative to `base`), to be run
+    from anywhere (a sweep's workers, a convergence study)."""
+    def resolved(file: str) -> str:
+        return str((base / file).resolve())
+
+    spec = s.system
+    components = {name: c.model_copy(update={"fmu": resolved(c.fmu)}) for name, c in spec.components.items()}
+    ssp_file = None if spec.ssp is None else resolved(spec.ssp)
+    return s.model_copy(update={"system": spec.model_copy(update={"components": components, "ssp": ssp_file})})
+
+
 def connectors(component) -> list[ssp.Connector]:
     """A component's inputs, outputs and parameters as SSP connectors."""
     return [ssp.Connector(v.name, v.causality.value) for v in component.variables.values()
@@ -201,30 +213,39 @@ def build_system(s: SystemScenario, base: Path) -> BuiltSystem:
     fmus: dict[str, Path] = {}
     connections: list[tuple[str, str]] = []
     values: dict[str, float] = {}
+    origins: dict[str, tuple] = {}  # "component.variable" -> the YAML key path of its start value
     if spec.ssp is not None:
         file = Path(spec.ssp) if Path(spec.ssp).is_absolute() else base / spec.ssp
         if not file.is_file():
             raise SystemScenarioError(("system", "ssp"), f"'{file}' does not exist")
         package = read_package(file)
         fmus, connections, values = dict(package.fmus), list(package.connections), dict(package.parameters)
+        origins = dict.fromkeys(values, ("system", "ssp"))
     for name, component in spec.components.items():
         path = Path(component.fmu) if Path(component.fmu).is_absolute() else base / component.fmu
         if not path.is_file():
             raise SystemScenarioError(("system", "components", name, "fmu"), f"FMU file '{path}' does not exist")
         fmus[name] = path
-        values.update({f"{name}.{k}": v for k, v in component.parameters.items()})
+        for variable, value in component.parameters.items():
+            values[f"{name}.{variable}"] = value
+            origins[f"{name}.{variable}"] = ("system", "components", name, "parameters", variable)
     connections += list(spec.connections)
     values.update(spec.parameters)
+    origins.update({reference: ("system", "parameters", reference) for reference in spec.parameters})
     starts: dict[str, dict[str, float]] = {name: {} for name in fmus}
     for reference, value in values.items():
         name, _, variable = reference.partition(".")
         if name not in starts:
-            raise SystemScenarioError(("system", "parameters", reference), f"no component '{name}' "
-                              f"(components: {', '.join(fmus)})")
+            raise SystemScenarioError(origins[reference], f"no component '{name}' (components: {', '.join(fmus)})")
         starts[name][variable] = value
     components = []
     for name, path in fmus.items():
         try:
+            known = FmuComponent(path, name).variables
+            unknown = next((v for v in starts[name] if v not in known), None)
+            if unknown is not None:
+                raise SystemScenarioError(origins[f"{name}.{unknown}"],
+                                          f"component '{name}' has no variable '{unknown}'")
             component = FmuComponent(path, name, starts[name])
         except ConfigurationError as error:
             raise SystemScenarioError(("system", "components", name), str(error)) from None

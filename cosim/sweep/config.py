@@ -1,7 +1,7 @@
 """The sweep file, as frozen pydantic models, and its expansion into validated runs.
 
     name: push_sweep                      # optional; default: the file's stem
-    base: ../stance_push.yaml             # scenario, relative to this file
+    base: ../stance_push.yaml             # scenario (leg or system), relative to this file
     axes:                                 # YAML key paths into the scenario
       muscle.K: [20000, 30000, 40000]                 # a list of values
       external_forces.0.start: {start: 0.05, stop: 0.1, num: 3}   # linspace, stop included
@@ -10,13 +10,19 @@
     samples: 10                           # random only: number of runs
     seed: 0                               # random only
     output: ../../out/sweeps/push_sweep   # relative to this file (default out/sweeps/<name>/)
-    metrics: [peak_hip_deviation_m, energy_J]   # default: all
+    metrics: [peak_hip_deviation_m, energy_J, max:leg.hip_x]   # default (leg): every leg metric
     scheduler: tcp://127.0.0.1:8786       # default: a local 2-worker cluster
 
+A key path is dot-separated; a list index is `.0` or `[0]`; a mapping key that holds a dot
+is quoted in brackets: `system.parameters["drive.V_max"]` (a system scenario's
+"component.variable" keys). Metrics are the leg ones (`metrics.METRICS`, leg sweeps only) or
+`STATISTIC:component.variable` of a variable the base scenario records (a system sweep
+names its metrics: it has no default).
+
 Every mistake is one line naming the file, the key path and the line, through the
-scenario loader's error machinery. An axis key that the scenario schema (or, for `muscle.*`
-and `motor.*`, the FMU) does not have is such a mistake. A value the scenario rejects
-(say `muscle.K: -5`) only makes that run "invalid": the others still run.
+scenario loader's error machinery. An axis key that the scenario schema (or, for `muscle.*`,
+`motor.*` and a system's start values, the FMU) does not have is such a mistake. A value the
+scenario rejects (say `muscle.K: -5`) only makes that run "invalid": the others still run.
 """
 
 from __future__ import annotations
@@ -35,13 +41,11 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator
 
 from cosim.engine import ComponentError
-from cosim.scenario import loader
+from cosim.scenario import loader, systems
 from cosim.scenario.run import RunFailed
 from cosim.scenario.schema import Count, Number, Scenario, check_name
 
-from .metrics import METRICS
-
-MetricName = Literal[METRICS]  # type: ignore[valid-type]
+from . import metrics as metrics_
 
 
 class _Model(BaseModel):
@@ -109,7 +113,9 @@ class Sweep(_Model):
     samples: Count | None = Field(None, ge=1, le=MAX_RUNS, description="Number of runs (random mode)")
     seed: Count = Field(0, ge=0, description="Random seed (random mode)")
     output: str | None = Field(None, description="Output folder, relative to the sweep file (default out/sweeps/<name>/)")
-    metrics: tuple[MetricName, ...] | None = Field(None, description="Summary metrics (default: all)")
+    metrics: tuple[Annotated[str, Field(max_length=300)], ...] | None = Field(
+        None, description="Summary metrics: leg metric names or STATISTIC:component.variable (default, leg only: "
+                          "every leg metric)")
     scheduler: str | None = Field(None, description="Dask scheduler address (default: a local 2-worker cluster)")
 
 
@@ -121,7 +127,7 @@ class Run:
     """One generated scenario. `status` is "pending" (valid, to run) or "invalid"."""
 
     params: dict[str, Any]
-    scenario: Scenario | None
+    scenario: Scenario | systems.SystemScenario | None
     id: str
     status: str = "pending"
     error: str = ""
@@ -129,7 +135,8 @@ class Run:
 
 @dataclass
 class Plan:
-    """A loaded sweep: every run, validated; where to write; which FMUs to use."""
+    """A loaded sweep: every run, validated; where to write; which FMUs to use (a leg
+    sweep's built ones; a system sweep's runs name theirs, absolute)."""
 
     file: Path
     name: str
@@ -139,7 +146,7 @@ class Plan:
     runs: list[Run]
     metrics: tuple[str, ...]
     fmus: dict[str, str]
-    v_max_default: float
+    v_max_default: float | None
     scheduler: str | None = None
 
     @property
@@ -147,31 +154,57 @@ class Plan:
         return self.output / "runs"
 
 
-def run_id(scenario: Scenario) -> str:
+def run_id(scenario: Scenario | systems.SystemScenario) -> str:
     """Identity of a run: hash of its resolved (validated, defaults filled in) scenario."""
     text = json.dumps(scenario.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
-def run_yaml(scenario: Scenario, fmus: dict[str, str]) -> str:
-    """The resolved scenario as YAML, with the FMU files made explicit (workers never build)."""
-    data = scenario.model_dump(mode="json")
-    data["fmus"] = {key: data["fmus"][key] or fmus[key] for key in ("drive", "muscle")}
+def run_yaml(scenario: Scenario | systems.SystemScenario, fmus: dict[str, str]) -> str:
+    """The resolved scenario as YAML, with the FMU files made explicit (workers never build;
+    a system scenario's are absolute already)."""
+    data = scenario.model_dump(mode="json", by_alias=True)
+    if isinstance(scenario, Scenario):
+        data["fmus"] = {key: data["fmus"][key] or fmus[key] for key in ("drive", "muscle")}
     return yaml.safe_dump(data, sort_keys=False)
 
 
 # -- axis key paths --------------------------------------------------------------------------
 
 
-def parse_key(key: str) -> tuple:
-    """'external_forces.0.force' or 'external_forces[0].force' -> ('external_forces', 0, 'force')."""
-    parts = re.findall(r"[^.\[\]]+", key)
-    return tuple(int(p) if p.isdigit() else p for p in parts)
+KEY_PART = re.compile(r"""\[\s*"([^"]*)"\s*\]|\[\s*'([^']*)'\s*\]|\[\s*(\d+)\s*\]|\.?([^.\[\]"']+)""")
+"""One part of an axis key path: ["quoted key"] or ['quoted key'], [index], or .name (.0: an index)."""
 
 
-def check_key(path: tuple, data: Any) -> str | None:
-    """Why `path` is not a key of the Scenario schema (given the base's `data`), or None."""
-    annotation: Any = Scenario
+def parse_key(key: str) -> tuple | None:
+    """'external_forces.0.force' or 'external_forces[0].force' -> ('external_forces', 0, 'force');
+    'system.parameters["drive.V_max"]' -> ('system', 'parameters', 'drive.V_max'); None if
+    `key` is not such a path."""
+    parts, at = [], 0
+    while at < len(key):
+        match = KEY_PART.match(key, at)
+        if match is None:
+            return None
+        double, single, index, name = match.groups()
+        if name is not None and (at == 0) == match.group(0).startswith("."):
+            return None  # a name follows a dot, except the first one
+        if double is not None or single is not None:
+            parts.append(double if double is not None else single)
+        elif index is not None:
+            parts.append(int(index))
+        else:
+            parts.append(int(name) if name.isdigit() else name)
+        at = match.end()
+    return tuple(parts)
+
+
+def check_key(path: tuple | None, data: Any, root: type[BaseModel]) -> str | None:
+    """Why `path` is not a key of the `root` schema (Scenario or SystemScenario, given the
+    base's `data`), or None. An axis changes an existing entry of a mapping of sections (a
+    system's components) or adds a key to a mapping of values (start values)."""
+    annotation: Any = root
+    if path is None:
+        return 'is not a key path (name.name, name[0], name["key.with.dots"])'
     if not path:
         return "is empty (expected a key path such as muscle.K)"
     for depth, part in enumerate(path):
@@ -179,15 +212,19 @@ def check_key(path: tuple, data: Any) -> str | None:
         annotation = loader.strip_optional(annotation)
         origin = get_origin(annotation)
         if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            if part not in annotation.model_fields:
+            fields = {field.alias or name: field for name, field in annotation.model_fields.items()}
+            if part not in fields:
                 owner = f"'{where}'" if depth else "a scenario"
-                return f"'{part}' is not a key of {owner} (allowed: {', '.join(annotation.model_fields)})"
-            annotation = annotation.model_fields[part].annotation
+                return f"'{part}' is not a key of {owner} (allowed: {', '.join(fields)})"
+            annotation = fields[part].annotation
         elif origin is dict:
             key_type, annotation = get_args(annotation)
             names = get_args(key_type) if get_origin(key_type) is Literal else ()
             if names and part not in names:
                 return f"'{part}' is not a key of '{where}' (allowed: {', '.join(map(str, names))})"
+            section = isinstance(annotation, type) and issubclass(annotation, BaseModel)
+            if section and not names and part not in (data or {}):
+                return f"'{part}' is not in '{where}' of the base scenario (it has: {', '.join(data or {})})"
         elif origin in (tuple, list):
             args = get_args(annotation)
             length = len(data) if isinstance(data, (list, tuple)) else 0
@@ -298,7 +335,7 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
     """Read the sweep file, load its base scenario, generate and validate every run.
     Builds (or finds) the FMUs once, here in the client. Raises ScenarioError (one line,
     exit code 2) for a mistake in the sweep file or its base scenario."""
-    from cosim.scenario.system import ModelError, build, fmu_paths
+    from cosim.scenario.system import ModelError, default_outputs, fmu_paths
 
     file = Path(file)
     doc = loader.Document(file, loader.read(file))
@@ -317,22 +354,30 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
     except loader.ScenarioError as error:
         raise doc.error(("base",), str(error)) from None
     base, base_doc = loader.parse(base_text, base_file)
-    try:
-        models = fmu_paths(base, base_file.parent)
-    except ModelError as error:
-        raise base_doc.error(error.path, error.message) from None
-    fmus = {"drive": str(Path(models.drive).resolve()), "muscle": str(Path(models.muscle).resolve())}
-    base_data = base.model_dump(mode="json")
-    for key in ("drive", "muscle"):  # explicit FMU files: absolute, as the runs live elsewhere
+    leg = isinstance(base, Scenario)
+    if leg:
+        try:
+            models = fmu_paths(base, base_file.parent)
+        except ModelError as error:
+            raise base_doc.error(error.path, error.message) from None
+        fmus = {"drive": str(Path(models.drive).resolve()), "muscle": str(Path(models.muscle).resolve())}
+        recorded = base.outputs if base.outputs is not None else default_outputs(base)
+        v_max_default = _v_max(models.drive)
+    else:  # its FMU files absolute, as the runs live elsewhere; its own mistakes at its lines
+        base = systems.absolute(base, base_file.parent)
+        fmus, recorded, v_max_default = {}, loader.check(base, base_doc).outputs, None
+    base_data = base.model_dump(mode="json", by_alias=True)
+    for key in fmus:  # a leg's explicit FMU files: absolute too
         if base_data["fmus"][key] is not None:
             base_data["fmus"][key] = fmus[key]
 
     paths = {}
     for key in sweep.axes:
         paths[key] = parse_key(key)
-        problem = check_key(paths[key], base_data)
+        problem = check_key(paths[key], base_data, type(base))
         if problem:
             raise doc.error(("axes", key), problem, key=True)
+    metrics = _metrics(sweep, doc, leg, recorded)
 
     runs = []
     for params in combinations(sweep, doc):
@@ -343,9 +388,11 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
         if scenario is None:
             runs.append(Run(params, None, _hash_params(params), "invalid", f"{loader.format_path(path)}: {message}"))
             continue
+        if not leg:
+            scenario = systems.absolute(scenario, base_file.parent)  # an axis may name another FMU
         run = Run(params, scenario, run_id(scenario))
         if check_models:
-            run.status, run.error = _check_models(scenario, fmus, base_file.parent, paths, doc, build, ModelError)
+            run.status, run.error = _check_models(scenario, fmus, base_file.parent, paths, doc)
         runs.append(run)
 
     name = sweep.name or file.stem
@@ -356,8 +403,26 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
     else:
         folder = Path("out") / "sweeps" / name
     return Plan(file=file, name=name, sweep=sweep, base_file=base_file, output=folder.resolve(), runs=runs,
-                metrics=tuple(sweep.metrics or METRICS), fmus=fmus, v_max_default=_v_max(models.drive),
-                scheduler=sweep.scheduler)
+                metrics=metrics, fmus=fmus, v_max_default=v_max_default, scheduler=sweep.scheduler)
+
+
+def _metrics(sweep: Sweep, doc: loader.Document, leg: bool, recorded: tuple[str, ...]) -> tuple[str, ...]:
+    """The sweep's metric names, each checked (`metrics.parse`; a variable the base records)."""
+    if sweep.metrics is None:
+        if leg:
+            return metrics_.METRICS
+        raise doc.error(("metrics",), "a system sweep names its metrics, e.g. [max:muscle.f, final:drive.x] "
+                        f"(STATISTIC:component.variable, STATISTIC: {', '.join(metrics_.STATISTICS)})", key=True)
+    for i, name in enumerate(sweep.metrics):
+        try:
+            signal = metrics_.parse(name, leg)
+        except ValueError as error:
+            raise doc.error(("metrics", i), str(error)) from None
+        if signal is not None and signal[1] not in recorded:
+            listing = ", ".join(recorded[:12]) + (", ..." if len(recorded) > 12 else "")
+            raise doc.error(("metrics", i), f"'{name}': the base scenario does not record '{signal[1]}' "
+                            f"(its outputs: {listing})")
+    return sweep.metrics
 
 
 def _hash_params(params: dict) -> str:
@@ -365,13 +430,15 @@ def _hash_params(params: dict) -> str:
     return "invalid-" + hashlib.sha256(text.encode("utf-8")).hexdigest()[:8]
 
 
-def _check_models(scenario, fmus, base_dir, paths, doc, build, ModelError) -> tuple[str, str]:
+def _check_models(scenario, fmus, base_dir, paths, doc) -> tuple[str, str]:
     """Build the run's system once (names against the FMUs, the leg at its start). A model
     error at an axis key is a sweep mistake; any other failure makes the run invalid."""
+    from cosim.scenario.system import ModelError
+
     data = yaml.safe_load(run_yaml(scenario, fmus))
     try:
-        build(Scenario.model_validate(data), base_dir)
-    except ModelError as error:
+        loader.build(type(scenario).model_validate(data), base_dir)
+    except (ModelError, systems.SystemScenarioError) as error:
         for key, path in paths.items():
             if tuple(error.path) == path:
                 raise doc.error(("axes", key), error.message, key=True) from None

@@ -21,6 +21,12 @@ columns were not recorded is NaN.
   whose copper loss R i^2 equals all the drives' together.
 - ``peak_joint_torque_Nm``: max over joints and time of the torque the actuators deliver
   (``leg.tau_*_muscles``), N m: the actuation's peak effort in one unit for every actuation.
+
+Any run (leg or system) also has the statistics of one recorded variable, named
+``STATISTIC:component.variable`` (`parse`), over the recorded rows t_0 .. t_n, in the
+variable's unit (``integral``: unit s): ``max``, ``min``, ``final`` (its value at t_n),
+``integral`` (trapezoidal rule), ``mean`` (integral / (t_n - t_0)) and ``rms``
+(sqrt(integral of x^2 dt / (t_n - t_0))).
 """
 
 from __future__ import annotations
@@ -138,8 +144,51 @@ def saturation_time(table: pd.DataFrame, v_max: float) -> float:
     return _time_where(table["time"].to_numpy(), saturated.any(axis=1))
 
 
+def _integral(t: np.ndarray, x: np.ndarray) -> float:
+    return float(np.sum(0.5 * (x[1:] + x[:-1]) * np.diff(t)))
+
+
+STATISTICS = {
+    "max": lambda t, x: float(np.max(x)),
+    "min": lambda t, x: float(np.min(x)),
+    "final": lambda t, x: float(x[-1]),
+    "mean": lambda t, x: _integral(t, x) / (t[-1] - t[0]),
+    "rms": lambda t, x: float(np.sqrt(_integral(t, x**2) / (t[-1] - t[0]))),
+    "integral": _integral,
+}
+"""Statistic name -> f(times (s), values) of one recorded variable."""
+
+
+def parse(name: str, leg: bool) -> tuple[str, str] | None:
+    """(statistic, "component.variable") of a ``STATISTIC:component.variable`` metric, None
+    for a leg metric (allowed when `leg`); ValueError (one line) for anything else."""
+    statistic, colon, variable = name.partition(":")
+    if not colon:
+        if name in METRICS and leg:
+            return None
+        if name in METRICS:
+            raise ValueError(f"'{name}' is a leg metric; a system sweep's metrics are STATISTIC:component.variable "
+                             f"(STATISTIC: {', '.join(STATISTICS)})")
+        listed = f"one of {', '.join(METRICS)}, or" if leg else "of the form"
+        raise ValueError(f"'{name}' is not {listed} STATISTIC:component.variable (STATISTIC: {', '.join(STATISTICS)})")
+    if statistic not in STATISTICS:
+        raise ValueError(f"'{name}': unknown statistic '{statistic}' (one of {', '.join(STATISTICS)})")
+    if not re.fullmatch(r"[^.\s]+\.\S+", variable):
+        raise ValueError(f"'{name}': '{variable}' is not a component.variable name")
+    return statistic, variable
+
+
+def signal_statistic(table: pd.DataFrame, statistic: str, variable: str) -> float:
+    """One STATISTICS entry of a recorded variable; NaN if it was not recorded or there is
+    no time span to average over."""
+    if variable not in table.columns or len(table) < (1 if statistic in ("max", "min", "final") else 2):
+        return float("nan")
+    return STATISTICS[statistic](table["time"].to_numpy(dtype=float), table[variable].to_numpy(dtype=float))
+
+
 def compute(table: pd.DataFrame, push_start: float, v_max: float, names=METRICS) -> dict[str, float]:
-    """The chosen metrics of one results table."""
+    """The chosen metrics of one results table: leg metrics (`push_start`, `v_max` are the
+    leg run's) and ``STATISTIC:component.variable`` ones."""
     functions = {
         "peak_hip_deviation_m": lambda: peak_hip_deviation(table, push_start),
         "peak_muscle_force_N": lambda: peak_muscle_force(table),
@@ -151,4 +200,5 @@ def compute(table: pd.DataFrame, push_start: float, v_max: float, names=METRICS)
         "rms_current_A": lambda: rms_current(table),
         "peak_joint_torque_Nm": lambda: peak_joint_torque(table),
     }
-    return {name: functions[name]() for name in names}
+    return {name: functions[name]() if name in functions else signal_statistic(table, *name.split(":", 1))
+            for name in names}

@@ -36,6 +36,7 @@ import pandas as pd
 from cosim.compare import read_results
 from cosim.errors import Terminated, UserError
 from cosim.scenario.run import OutputError, RunInterrupted, RunTerminated, lock_path, sidecar_path
+from cosim.scenario.schema import Scenario
 
 from . import metrics as metrics_
 from .config import Plan, Run, one_line, run_yaml
@@ -54,12 +55,15 @@ def is_done(folder: Path, run: str) -> bool:
 
 
 def push_start(run: Run) -> float:
+    """The first push's start (s), for the leg metrics; a system run's start time."""
     s = run.scenario
-    return min((p.start for p in s.external_forces), default=s.simulation.start_time)
+    pushes = s.external_forces if isinstance(s, Scenario) else ()
+    return min((p.start for p in pushes), default=s.simulation.start_time)
 
 
-def v_max(run: Run, default: float) -> float:
-    return float(run.scenario.motor.get("V_max", default))
+def v_max(run: Run, default: float | None) -> float:
+    """The drives' supply voltage (V), for the leg metrics; NaN for a system run."""
+    return float(run.scenario.motor.get("V_max", default)) if isinstance(run.scenario, Scenario) else math.nan
 
 
 def run_task(task: dict) -> dict:
