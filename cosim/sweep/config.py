@@ -224,7 +224,8 @@ def check_key(path: tuple | None, data: Any, root: type[BaseModel]) -> str | Non
                 return f"'{part}' is not a key of '{where}' (allowed: {', '.join(map(str, names))})"
             section = isinstance(annotation, type) and issubclass(annotation, BaseModel)
             if section and not names and part not in (data or {}):
-                return f"'{part}' is not in '{where}' of the base scenario (it has: {', '.join(data or {})})"
+                has = f"it has: {', '.join(data)}" if data else "it has none"
+                return f"'{part}' is not in '{where}' of the base scenario ({has})"
         elif origin in (tuple, list):
             args = get_args(annotation)
             length = len(data) if isinstance(data, (list, tuple)) else 0

@@ -19,6 +19,9 @@ def test_ranges_expand_to_linspace_and_steps():
     assert Range(start=0, stop=1, step=0.4).values() == [0.0, 0.4, 0.8]
     assert Range(start=0, stop=1).values() is None
     assert parse_key("external_forces.0.force") == parse_key("external_forces[0].force") == ("external_forces", 0, "force")
+    assert parse_key('system.parameters["drive.V_max"]') == parse_key("system.parameters['drive.V_max']") == \
+        ("system", "parameters", "drive.V_max")
+    assert parse_key("a..b") is parse_key("a[0]b") is parse_key('a["b"') is None
 
 
 def test_grid_is_every_combination_in_axis_order(write_sweep, tmp_path):

@@ -126,6 +126,17 @@ def test_invalid_values_are_reported_serially(write_sweep, tmp_path):
     assert sorted(p.suffix for p in plan.runs_dir.iterdir()) == [".csv", ".json", ".yaml"]
 
 
+def test_a_leg_sweep_takes_statistics_of_recorded_variables_too(write_sweep, tmp_path):
+    plan = load(write_sweep("base: ../base.yaml\naxes:\n  simulation.stop_time: [0.05]\n"
+                            "metrics: [energy_J, max:leg.hip_deviation, final:drive_e2.i]\n"), tmp_path / "out")
+    row = execute(plan, serial=True, progress=False).table.iloc[0]
+    run = pd.read_csv(row["csv"], comment="#")
+    assert row["status"] == "completed" and run["time"].iloc[-1] == 0.05
+    assert row["max:leg.hip_deviation"] == run["leg.hip_deviation"].max() > 0
+    assert row["final:drive_e2.i"] == run["drive_e2.i"].iloc[-1]
+    assert row["energy_J"] > 0
+
+
 @pytest.mark.slow
 def test_rerun_reuses_completed_runs_and_redoes_failed_ones(write_sweep, tmp_path, cluster, capsys):
     path = write_sweep(SWEEP + f"scheduler: {cluster.scheduler_address}\n")
