@@ -104,7 +104,7 @@ def _convergence(args: argparse.Namespace) -> int:
     signals = None
     if isinstance(scenario, systems.SystemScenario):
         scenario = systems.absolute(scenario, args.scenario.parent)
-        signals = convergence.default_signals(built, args.signals)
+        signals = convergence.chosen_signals(built, args.signals)
     elif args.signals:
         raise convergence.ConvergenceError("--signals is for system scenarios: a leg scenario's errors are its hip "
                                            "position, joint angles and muscle forces against the monolithic solution")

@@ -144,7 +144,7 @@ class SystemReference:
         return relative_errors(result, self.table, self.step)
 
 
-def default_signals(built: systems.BuiltSystem, names: str | None = None) -> list[str]:
+def chosen_signals(built: systems.BuiltSystem, names: str | None = None) -> list[str]:
     """The signals a system's error is measured on: `names` ("a.y,b.z"; each checked), else
     every connected output (every recorded one if nothing is connected)."""
     if names:
@@ -163,7 +163,9 @@ def _check_steps(steps: list[float]) -> None:
     """Every step divides the largest, whose grid the runs are compared on."""
     coarse = max(steps)
     for h in steps:
-        if not h > 0 or abs(coarse / h - round(coarse / h)) > 1e-6 * coarse / h:
+        if not h > 0:
+            raise ConvergenceError(f"--steps: {h:g} s is not a positive step")
+        if abs(coarse / h - round(coarse / h)) > 1e-6 * coarse / h:
             raise ConvergenceError(f"--steps: the largest step {coarse:g} s is not a whole number of {h:g} s")
 
 
