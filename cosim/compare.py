@@ -5,6 +5,11 @@ where range is the span (max - min) of the reference signal, so a band is meanin
 signals near zero and for large ones alike (the idea of FMPy's validate_result and the
 Modelica Association's csv-compare, in its simplest form). Results on another time grid are
 interpolated linearly onto the reference times.
+
+Why not FMPy's ``validate_signal`` itself: it resamples the reference onto 1000 points, widens
+the band in time over 20 of them (2 % of the run: a delayed push response would pass), skips
+the first and last sample and returns only outlier flags; with a one-sample band on the
+reference's grid it is this band (tests/test_compare.py checks that they flag the same samples).
 """
 
 from __future__ import annotations
@@ -20,7 +25,8 @@ from cosim.errors import UserError
 
 
 class CompareError(UserError):
-    """A CSV that cannot be compared (missing file, no time column, disjoint time ranges)."""
+    """A CSV that cannot be compared (missing or unreadable file, no time column, disjoint time
+    ranges): exit code 2, apart from a comparison out of band (1)."""
 
 
 @dataclass(frozen=True)
@@ -45,7 +51,10 @@ def read_results(path: Path) -> pd.DataFrame:
     path = Path(path)
     if not path.exists():
         raise CompareError(f"{path}: no such file")
-    frame = pd.read_csv(path, comment="#")
+    try:
+        frame = pd.read_csv(path, comment="#")
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
+        raise CompareError(f"{path}: cannot read it as a results CSV: {' '.join(str(error).split())}") from None
     if "time" not in frame.columns:
         raise CompareError(f"{path}: no 'time' column (columns: {', '.join(frame.columns[:5])}...)")
     return frame

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cosim import progress
 from cosim.engine import ConfigurationError, Execution, Recorder, Table
 from cosim.errors import UserError
 
@@ -193,6 +194,7 @@ def study(scenario, steps: list[float], runs: list[tuple[str, int]], tolerances:
         reference = SystemReference(scenario, min(steps) / REFERENCE_DIVISOR, signals)
     measure = reference.measure
     rows = []
+    done = progress.bar(len(runs) * (len(steps) + len(tolerances)), "convergence", "run")
     for name, extrapolation in runs:
         previous = None
         for h in sorted(steps, reverse=True):
@@ -204,6 +206,7 @@ def study(scenario, steps: list[float], runs: list[tuple[str, int]], tolerances:
                 row["observed_order"] = math.log(previous[measure] / row[measure]) / math.log(previous["step_s"] / h)
             rows.append(row)
             previous = row
+            done.update()
         fixed = pd.DataFrame(rows[-len(steps):])
         for tolerance in tolerances:
             settings = AdaptiveSettings(relative_tolerance=tolerance, max_step=coarse)
@@ -214,6 +217,8 @@ def study(scenario, steps: list[float], runs: list[tuple[str, int]], tolerances:
                    "step_s": math.nan, "steps": n_steps, **reference.errors(result, own_times=True), "wall_s": wall}
             row["fixed_steps_same_error"] = _fixed_steps_for(row[measure], fixed, measure)
             rows.append(row)
+            done.update()
+    done.close()
     table = pd.DataFrame(rows)
     table["reference"] = reference.description
     return table, reference

@@ -1,10 +1,15 @@
 """Run a scenario: CSV of the recorded outputs plus a JSON sidecar describing the run.
 
 The sidecar ``<csv>.json`` holds the validated scenario, the SHA-256 of the scenario file,
-tool and dependency versions, the algorithm, step, units per column, wall time, real-time
-factor (simulated s per wall-clock s), ``status``: "completed" or "ended early: ...", and
-``health`` (`health.summary`: how physical the run was, its warnings).
-It is written whether the run completes or not; the partial CSV stays.
+tool and dependency versions, the algorithm, step, units per column, the parameters in
+effect of a leg scenario (``parameters``: every MotorDrive and Muscle FMU parameter, each
+muscle's gains), wall time (of the run, set-up of the components included, first-run
+compiles excluded), the compile time apart (``compile_time_s``), the command-line
+``overrides``, real-time factor (simulated s per wall-clock s), ``status``:
+"completed" or "ended early: ...", and ``health`` (`health.summary`: how physical the run
+was, its warnings).
+It is written whether the run completes or not; the partial CSV stays. A ``.parquet``
+output is written as Parquet instead of CSV (needs pyarrow).
 
 Both files are written under temporary names in the output's folder and renamed into place
 when the run ends (completed, failed or interrupted), so a reader never sees a half-written
@@ -19,6 +24,7 @@ import fcntl
 import hashlib
 import importlib.metadata
 import json
+import logging
 import os
 import platform
 import tempfile
@@ -28,19 +34,29 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import cosim
-from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, ProgressBar, Recorder
+from cosim.engine import ComponentError, CosimError, CsvWriter, Execution, FmuComponent, ParquetWriter, ProgressBar, Recorder
+from cosim.engine.group import library as native_stepper
+from cosim.engine.variables import Causality
 from cosim.errors import Terminated, UserError
+from cosim.leg.jit import compiling
+from cosim.toolchain.builder import fmu_dir
 
 from . import health
-from .loader import load_built
-from .system import REPO
+from .loader import Override, load_built
+from .system import Built
 from .systems import engine_algorithm
 
 PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
 
 
+_log = logging.getLogger(__name__)
+
+
 class RunFailed(UserError):
-    """A run stopped by a component error; the CSV and the sidecar keep what was recorded."""
+    """A run stopped by a component error; the CSV and the sidecar keep what was recorded
+    (exit code 1: the scenario was valid, its run failed)."""
+
+    exit_code = 1
 
     def __init__(self, message: str, cause: CosimError):
         super().__init__(message)
@@ -76,6 +92,22 @@ def versions() -> dict[str, str]:
     return out
 
 
+def parameters_in_effect(scenario, built) -> dict:
+    """What the run used, for captions and reports: every MotorDrive and Muscle parameter
+    (the FMU's default under the scenario's override, in the FMU's unit) and each simulated
+    muscle's PD gains in the paper's units (V/mm, V.s/mm)."""
+    found = {}
+    for component in built.system.components:
+        if isinstance(component, FmuComponent):
+            for key, path, overrides in (("motor", built.models.drive, scenario.motor),
+                                         ("muscle", built.models.muscle, scenario.muscle)):
+                if component.path == path and key not in found:
+                    found[key] = {name: overrides.get(name, v.start) for name, v in component.variables.items()
+                                  if v.causality is Causality.PARAMETER and name not in ("Kp", "Kd")}
+    found["gains"] = {m: scenario.gains_of(m).model_dump() for m in scenario.used_muscles}
+    return found
+
+
 def default_output(scenario_name: str) -> Path:
     return Path("out") / f"{scenario_name}.csv"
 
@@ -107,7 +139,7 @@ def check_output(csv: Path, inputs: Iterable[Path]) -> None:
 def run_inputs(scenario_file: Path, built) -> list[Path]:
     """Files a run reads and must never overwrite: the scenario, its FMUs and every
     project FMU in fmus/."""
-    return [scenario_file, *map(Path, built.fmu_files.values()), *sorted((REPO / "fmus").glob("*.fmu"))]
+    return [scenario_file, *map(Path, built.fmu_files.values()), *sorted(fmu_dir().glob("*.fmu"))]
 
 
 def lock_path(csv: Path) -> Path:
@@ -166,23 +198,39 @@ def _temporary(csv: Path, suffix: str) -> Path:
 
 
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None,
-             one_thread: bool = False, warn: Callable[[str], None] | None = None) -> dict:
-    """Run the scenario file; return the sidecar's content (``one_thread``: see
-    `system.algorithm`; ``warn`` is called with each of the scenario's numerical warnings
-    before the run, which the sidecar records too). A component error, Ctrl-C or SIGTERM
-    ends the run with RunFailed / RunInterrupted / RunTerminated, after the sidecar (status
-    "ended early: ...") and the partial CSV are written. A bad output path is an OutputError."""
+             one_thread: bool = False, warn: Callable[[str], None] | None = None,
+             overrides: tuple[Override, ...] = (), results_format: str | None = None) -> dict:
+    """Run the scenario file (with ``overrides``, see `loader.Override`); return the sidecar's
+    content (``one_thread``: see `system.algorithm`; ``warn`` is called with each of the
+    scenario's numerical warnings before the run, which the sidecar records too). The first
+    run on a machine compiles the leg's kernels and the native stepper (and builds the FMUs):
+    that is logged and timed apart (``compile_time_s``), not in ``wall_time_s``.
+    ``results_format`` "csv" | "parquet" (default: from the output's suffix) sets the suffix of
+    ``output``. A component error, Ctrl-C or SIGTERM ends the run with RunFailed /
+    RunInterrupted / RunTerminated, after the sidecar (status "ended early: ...") and the
+    partial results are written. A bad output path is an OutputError."""
     scenario_file = Path(scenario_file)
-    scenario, built, text = load_built(scenario_file)
+    with compiling(on_first=lambda: _log.info("compiling leg kernels (first run only, cached next to cosim/leg)")) as clock:
+        scenario, built, text = load_built(scenario_file, overrides)
+        native_stepper()
+        return _run_to(scenario_file, scenario, built, text, output, progress, one_thread, warn, overrides,
+                       results_format, clock)
+
+
+def _run_to(scenario_file, scenario, built, text, output, progress, one_thread, warn, overrides, results_format,
+            clock) -> dict:
     for warning in built.warnings if warn else ():
         warn(warning)
     csv = Path(output) if output is not None else default_output(scenario.name)
+    if results_format is not None:
+        csv = csv.with_suffix(f".{results_format}")
     check_output(csv, run_inputs(scenario_file, built))
     output_folder(csv)
     with output_lock(csv):
         partial, sidecar = _temporary(csv, ".csv.tmp"), _temporary(csv, ".json.tmp")
         try:
-            meta, failure = _run(scenario_file, scenario, built, text, csv, partial, progress, one_thread)
+            meta, failure = _run(scenario_file, scenario, built, text, csv, partial, progress, one_thread, clock)
+            meta["overrides"] = [override.option for override in overrides]
             sidecar.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
             if partial.stat().st_size:  # the recorder began: keep what it wrote, end marker included
                 os.replace(partial, csv)
@@ -203,10 +251,11 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
 
 
 def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Path, progress: bool | None,
-         one_thread: bool) -> tuple[dict, BaseException | None]:
-    """Run the built scenario recording into `partial`: (sidecar content, the error that
-    ended it early or None)."""
-    recorder = Recorder(built.outputs, [CsvWriter(partial, flush_every=100)], every=scenario.simulation.record_every)
+         one_thread: bool, clock) -> tuple[dict, BaseException | None]:
+    """Run the built scenario recording into `partial` (Parquet if `csv` ends in .parquet):
+    (sidecar content, the error that ended it early or None); ``clock``: `jit.compiling`'s."""
+    sink = ParquetWriter(partial) if csv.suffix == ".parquet" else CsvWriter(partial)
+    recorder = Recorder(built.outputs, [sink], every=scenario.simulation.record_every)
     watched = health.watches(built.system)
     statistics = health.observer(watched)
     sim = scenario.simulation
@@ -231,7 +280,9 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
         "csv": str(csv),
         "components": [c.name for c in built.system.components],
         "warnings": list(built.warnings),
+        "parameters": parameters_in_effect(scenario, built) if isinstance(built, Built) else None,
     }
+    compiled_before = clock.seconds
     start = time.perf_counter()
     failure: BaseException | None = None
     coupling = None
@@ -246,7 +297,10 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
         failure = error
         end_time = execution.time_reached
         meta["status"] = "ended early: " + " ".join(f"{type(error).__name__}: {error}".split())
-    wall = time.perf_counter() - start
+    wall = time.perf_counter() - start - (clock.seconds - compiled_before)
+    if clock.seconds:
+        _log.info("compiled leg kernels in %.1f s (not in the run's wall time)", clock.seconds)
+    meta["compile_time_s"] = clock.seconds
     meta["units"] = dict(recorder.units) if recorder.units else {}
     meta["end_time"] = end_time
     meta["wall_time_s"] = wall

@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-import cosim
 from cosim.engine import (
     ConnectionCheckError,
     Connection,
@@ -56,11 +55,12 @@ from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TO
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
+from .biped import BipedComponent, biped_default_outputs
 from .numerics import numerical_warnings
+from .quantities import UnitMismatch, magnitude, pint_unit
 from .schema import GAIN_SI, Scenario
 from .systems import engine_algorithm
 
-REPO = Path(cosim.__file__).resolve().parents[1]
 SIDES = ("left", "right")
 JOINT_NAMES = ("hip", "knee", "ankle")
 
@@ -146,8 +146,8 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
     params = LegParameters(m1=lp.m1, m2=lp.m2, l1=lp.l1, l2=lp.l2, r=lp.r,
                            body_mass=lp.body_mass, gravity=lp.gravity)
     g = s.gait
-    gait = GaitParameters(step_length=g.step_length, step_period=s.step_period, clearance=g.clearance,
-                          hip_height=g.hip_height, n_steps=s.n_steps)
+    gait = GaitParameters(step_length=s.step_length, step_period=s.step_period, clearance=g.clearance,
+                          hip_height=s.hip_height, n_steps=s.n_steps)
     muscle = {**muscle_defaults, **s.muscle}
     K, K3, K_tendon = muscle["K"], muscle["K3"], muscle["K_tendon"]
     control = ControlParameters(
@@ -345,6 +345,19 @@ class LegComponent(PythonComponent):
             self._ankle_reaction()
         self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
 
+    def exit_initialization(self) -> None:
+        """The muscle forces are known now (initialisation passed them in): publish the
+        torques they deliver at the start time (and the stance ankle's reaction that follows),
+        which `_reset` could only compute from zero forces."""
+        self._take_forces()
+        np.dot(self._forces, self._MT, out=self._tau_m)
+        if self.scenario.legs == 1:
+            self._ankle_reaction()
+        self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
+
+    def _take_forces(self) -> None:
+        self._forces[:, self._used] = self.values.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+
     def _ankle_reaction(self) -> None:
         """The pinned ankle's constraint force (`leg.base_reaction`, the chain's accelerations
         from the muscle forces and the external force held over the step just taken) and the
@@ -364,7 +377,7 @@ class LegComponent(PythonComponent):
 
     def step(self, time: float, step_size: float) -> None:
         v = self.values
-        self._forces[:, self._used] = v.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+        self._take_forces()
         self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
         self._publish(time + step_size)
 
@@ -492,7 +505,8 @@ class Models:
 
 def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     """The MotorDrive and Muscle FMU files: explicit ones from the scenario (relative to
-    `base`, the scenario's folder), else built on demand (when out of date) into <repo>/fmus."""
+    `base`, the scenario's folder), else built on demand (when out of date) into
+    `builder.fmu_dir()` (fmus/ of a source checkout, else a user cache)."""
     base = base or Path.cwd()
     explicit = {}
     for key in ("drive", "muscle", "joint_drive"):
@@ -509,28 +523,36 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     missing = [model for key, model in wanted if key not in explicit]
     built = {}
     if missing:
-        from cosim.toolchain.builder import build_all
+        from cosim.toolchain.builder import build_all, fmu_dir, modelica_dir
 
-        for result in build_all(REPO / "modelica", REPO / "fmus", fmi_version=2, only=missing):
+        for result in build_all(modelica_dir(), fmu_dir(), fmi_version=2, only=missing):
             built[result.model] = result.fmu
     joint_drive = explicit.get("joint_drive") or built.get("JointDrive")
     return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"], joint_drive)
 
 
-def _check_parameters(component: FmuComponent, overrides: dict, *key) -> None:
-    """Every override names a parameter of the FMU and lies within its declared min..max;
-    `key` is the YAML key path of the overrides."""
+def parameter_values(component: FmuComponent, overrides: dict, *key) -> dict[str, float]:
+    """The overrides as numbers in the FMU's units (strings with a unit converted, their
+    dimension checked); every override names a parameter of the FMU and lies within its
+    declared min..max; `key` is the YAML key path of the overrides."""
     params = {n: v for n, v in component.variables.items() if v.causality is Causality.PARAMETER}
     declared = {v.name: v for v in component.model.modelVariables}
-    for name, value in overrides.items():
+    values = {}
+    for name, given in overrides.items():
         if name not in params:
             listing = ", ".join(f"{n} [{v.unit}]" if v.unit else n for n, v in params.items())
             raise ModelError((*key, name), f"'{name}' is not a parameter of {component.path.stem} ({listing})")
+        try:
+            value = values[name] = magnitude(given, pint_unit(params[name].unit))
+        except UnitMismatch as error:
+            raise ModelError((*key, name), f"{given!r}: {error}; {component.path.stem}.{name} is in "
+                                           f"{params[name].unit}") from None
         low, high = declared[name].min, declared[name].max
         if (low is not None and value < float(low)) or (high is not None and value > float(high)):
             unit = f" {params[name].unit}" if params[name].unit not in ("", "1") else ""
             raise ModelError((*key, name), f"{value}{unit} is outside {component.path.stem}.{name}'s range "
                                           f"[{low}, {high}]{unit}")
+    return values
 
 
 ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
@@ -539,6 +561,10 @@ ADAPTIVE_WATCH = ("leg.hip_x", "leg.hip_z")
 
 @dataclass
 class Built:
+    """The engine system of ``scenario`` (the scenario as built: FMU parameter values in the
+    FMUs' units, numbers only)."""
+
+    scenario: Scenario
     system: System
     leg: LegComponent
     events: list
@@ -567,19 +593,21 @@ def drive_start_values(s: Scenario, muscle: str, x0: float) -> dict[str, float]:
 def joint_drive_start_values(s: Scenario, x0: float, v0: float, defaults: dict[str, float]) -> dict[str, float]:
     """JointDrive start values: the scenario's `motor:` overrides on its inner drive
     (drive.<name>), its `joint_drive:` overrides, and the rotor angle and speed putting the
-    gear output at x0 (rad) moving at v0 (rad/s), the references at the start, so that the
-    drive starts delivering the commanded torque; ``defaults`` are the FMU's parameter values."""
+    gear output at x0 (rad, the drive's x_start) moving at v0 (rad/s), the references at the
+    start, so that the drive starts delivering the commanded torque; ``defaults`` are the
+    FMU's parameter values."""
     values = {f"drive.{k}": v for k, v in s.motor.items()}
     values.update(s.joint_drive)
     ratio = values.get("drive.ratio", defaults["drive.ratio"])
     r_drum = values.get("drive.r_drum", defaults["drive.r_drum"])
-    values["drive.motor.phi"] = x0 * ratio / r_drum
+    values["drive.x_start"] = x0
     values["drive.motor.w"] = v0 * ratio / r_drum
     return values
 
 
 # The scenario key behind each leg parameter set, for the location of its errors.
-REJECTING_MODELS = {"MuscleParameters": ("muscle",), "LegParameters": ("leg_parameters",),
+REJECTING_MODELS = {"ContactParameters": ("biped", "contact"), "BipedParameters": ("biped",),
+                    "BipedControlParameters": ("walking_control",), "MuscleParameters": ("muscle",), "LegParameters": ("leg_parameters",),
                     "GaitParameters": ("gait",), "DistributionParameters": ("co_contraction",),
                     "ControlParameters": ("control",)}
 
@@ -589,23 +617,25 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     (with the YAML key path) for a parameter or output the models do not have."""
     models = fmu_paths(s, base)
     probe = FmuComponent(models.drive, "probe_drive")
-    _check_parameters(probe, s.motor, "motor")
-    for muscle, gains in s.gains.items():  # in the FMU's SI units
-        _check_parameters(probe, {"Kp": gains.Kp * GAIN_SI, "Kd": gains.Kd * GAIN_SI}, "gains", muscle)
     muscle_probe = FmuComponent(models.muscle, "probe_muscle")
-    _check_parameters(muscle_probe, s.muscle, "muscle")
+    s = s.model_copy(update={"motor": parameter_values(probe, s.motor, "motor"),
+                             "muscle": parameter_values(muscle_probe, s.muscle, "muscle")})
+    for muscle, gains in s.gains.items():  # in the FMU's SI units
+        parameter_values(probe, {"Kp": gains.Kp * GAIN_SI, "Kd": gains.Kd * GAIN_SI}, "gains", muscle)
     muscle_defaults = {name: v.start for name, v in muscle_probe.variables.items()}
     joint_probe = joint_defaults = None
     if s.actuation == "conventional":
         joint_probe = FmuComponent(models.joint_drive, "probe_joint_drive")
-        _check_parameters(joint_probe, s.joint_drive, "joint_drive")
-        _check_parameters(joint_probe, {f"drive.{k}": v for k, v in s.motor.items()}, "motor")
+        parameter_values(joint_probe, s.joint_drive, "joint_drive")
+        parameter_values(joint_probe, {f"drive.{k}": v for k, v in s.motor.items()}, "motor")
         joint_defaults = {name: v.start for name, v in joint_probe.variables.items()}
     try:
         if joint_probe:
             leg = JointDriveLeg(s, muscle_defaults, s.joint_drive.get("k_gear", joint_defaults["k_gear"]))
         elif s.stiffness_control is not None:
             leg = StiffnessControlledLeg(s, muscle_defaults)
+        elif s.leg == "walking":
+            leg = BipedComponent(s, muscle_defaults, lambda t: push_force(s, t, compensated_only=True))
         else:
             leg = LegComponent(s, muscle_defaults)
     except UnreachableError as error:
@@ -673,14 +703,17 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     first_command = [] if joint_probe else [
         (leg.initial(f"{p}torque_error"), float(np.hypot.reduce([leg.initial(f"{p}tau_{j}") for j in JOINT_NAMES])),
          max(leg.initial(f"{p}f_ref_{m}") for m in MUSCLES)) for p in map(partial(leg_prefix, s), range(s.legs))]
-    return Built(system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults, first_command))
+    return Built(s, system, leg, push_events(s), tuple(outputs), models, numerical_warnings(s, defaults, first_command))
 
 
 def default_outputs(s: Scenario) -> tuple[str, ...]:
     """Figures 5-10: joint angles (actual, planned), joint torques (asked, delivered by the
     muscles), muscle torques T1..T5, force references and forces, cable references and
     positions, voltages, currents, slack flags, stretch, hip (actual, planned, distance),
-    external force; the stance leg's ankle force and centre of pressure."""
+    external force; the stance leg's ankle force and centre of pressure. Walking:
+    `biped.biped_default_outputs`, derived from the biped component's layouts."""
+    if s.leg == "walking":
+        return biped_default_outputs(s, muscle_tag)
     out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.hip_deviation",
            "leg.F_ext_x", "leg.F_ext_z", "leg.stance_leg"]
     if s.legs == 1:

@@ -135,3 +135,13 @@ def test_a_scheduler_that_is_not_an_address_is_one_line(write_sweep, tmp_path, c
     assert main(["sweep", str(path), "-o", str(tmp_path / "out"), "-q", "--scheduler", "nonsense"]) == 2
     err = capsys.readouterr().err
     assert err == "cosim sweep: error: scheduler nonsense: missing port number in address 'nonsense'\n"
+
+
+def test_command_line_overrides_change_the_base_scenario(write_sweep):
+    from cosim.scenario.loader import Override
+
+    plan = load(write_sweep(HEAD + "axes:\n  muscle.K: [20000, 30000]\n"),
+                overrides=(Override.of("simulation.stop_time", "0.05", "--stop-time 0.05"),))
+    assert [r.scenario.simulation.stop_time for r in plan.runs] == [0.05, 0.05]
+    with pytest.raises(ScenarioError, match=r"^--set simulation.step=x: simulation.step: 'x'"):
+        load(write_sweep(HEAD + "axes:\n  muscle.K: [20000]\n", "b.yaml"), overrides=(Override.parse("simulation.step=x"),))
