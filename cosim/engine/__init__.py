@@ -56,6 +56,8 @@ from .errors import (
     ConnectionCheckError,
     ConvergenceError,
     CosimError,
+    FmuFileError,
+    TerminationRequested,
 )
 from .events import Event, Ramp, SetValue
 from .execution import Execution, RunSummary
@@ -82,6 +84,7 @@ __all__ = [
     "Event",
     "Execution",
     "FmuComponent",
+    "FmuFileError",
     "describe_fmu",
     "GaussSeidel",
     "Iteration",
@@ -96,6 +99,7 @@ __all__ = [
     "RunSummary",
     "SetValue",
     "SignalStatistics",
+    "TerminationRequested",
     "Sink",
     "Statistics",
     "System",

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from .algorithm import CouplingStatistics, GaussSeidel, Iteration, Jacobi
-from .errors import ComponentError, ConfigurationError, ConvergenceError, CosimError
+from .errors import ComponentError, ConfigurationError, ConvergenceError, CosimError, TerminationRequested
 from .exchange import FIRST, ITERATE, Exchange, Port
 from .group import Group, library
 from .initialization import Propagation
@@ -176,7 +176,7 @@ class Coupling:
             if error.time is not None:
                 raise
             raise error.at_time(time) from error
-        except CosimError:
+        except (CosimError, TerminationRequested):
             raise
         except Exception as error:
             name = self._stepping.name if self._stepping is not None else "?"

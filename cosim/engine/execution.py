@@ -13,7 +13,9 @@ takes one of three step plans:
 
 If anything fails (or Ctrl-C), observers are told the run ended early, the coupling is
 closed (its native worker stopped), the components are terminated and the exception is
-re-raised.
+re-raised. A component's request to terminate (``TerminationRequested``) is no failure: the
+run ends cleanly at the last communication point every component reached (the start of the
+step in which the request came) and the summary says who ended it.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from itertools import repeat
 from .adaptive import StepCounts, StepDoubling
 from .algorithm import Adaptive, Algorithm, CouplingStatistics
 from .coupling import coupling
-from .errors import ConfigurationError
+from .errors import ConfigurationError, TerminationRequested
 from .events import Event, EventSchedule
 from .observers import Observer, RunInfo
 from .system import System
@@ -52,6 +54,10 @@ class RunSummary:
     steps_over_tolerance: int = 0
     smallest_step: float = 0.0
     largest_step: float = 0.0
+    terminated: str | None = None
+    """"terminated by <component> at t=... s" if a component ended the run before the stop
+    time (``end_time`` is then that time and ``steps`` the steps completed, accepted ones in
+    an adaptive run), else None."""
 
 
 class Execution:
@@ -105,7 +111,9 @@ class Execution:
         time_base = self.time_base
         started: list = []
         notified: tuple[Observer, ...] = ()
+        terminated: TerminationRequested | None = None
         self.time_reached = time_base.start  # s, the end of the last completed step (public: read after a failure)
+        self._completed = 0  # steps completed (accepted ones in an adaptive run)
         try:
             for component in components:
                 component.setup(time_base.start, time_base.stop)
@@ -119,10 +127,13 @@ class Execution:
                 notified += (observer,)
             for observer in self._observers:
                 observer.step_completed(0, time_base.start)
-            if self._doubling is not None:
-                self._counts = self._doubling.run(self.coupling, self._events, self._notify)
-            else:
-                self._loop()
+            try:
+                if self._doubling is not None:
+                    self._counts = self._doubling.run(self.coupling, self._events, self._notify)
+                else:
+                    self._loop()
+            except TerminationRequested as request:
+                terminated = request
         except BaseException as error:
             time = self.time_reached
             reason = f"{type(error).__name__}: {error}"
@@ -133,12 +144,13 @@ class Execution:
             raise
         self.coupling.close()
         self._terminate(started, quiet=False)
-        end_time = time_base.stop
+        end_time = time_base.stop if terminated is None else self.time_reached
         for observer in self._observers:
             observer.simulation_finished(end_time)
         c = self._counts
-        return RunSummary(c.steps, end_time, self.coupling.statistics, c.accepted, c.rejected, c.over_tolerance,
-                          c.smallest * time_base.tick, c.largest * time_base.tick)
+        return RunSummary(c.steps if terminated is None else self._completed, end_time, self.coupling.statistics,
+                          c.accepted, c.rejected, c.over_tolerance, c.smallest * time_base.tick,
+                          c.largest * time_base.tick, None if terminated is None else str(terminated))
 
     def _loop(self) -> None:
         """Fixed steps of one tick, or the given step sequence."""
@@ -154,7 +166,7 @@ class Execution:
             coupling.step(index, time, ticks)
             tick += ticks
             time = start + tick * h
-            self.time_reached = time
+            self.time_reached, self._completed = time, index + 1
             if observers:
                 for observer in observers:
                     observer.step_completed(tick, time)
@@ -165,6 +177,7 @@ class Execution:
     def _notify(self, tick: int) -> None:
         time = self.time_base.time(tick)
         self.time_reached = time
+        self._completed += 1
         for observer in self._observers:
             observer.step_completed(tick, time)
 

@@ -6,7 +6,8 @@ effect of a leg scenario (``parameters``: every MotorDrive and Muscle FMU parame
 muscle's gains), wall time (of the run, set-up of the components included, first-run
 compiles excluded), the compile time apart (``compile_time_s``), the command-line
 ``overrides``, real-time factor (simulated s per wall-clock s), ``status``:
-"completed" or "ended early: ...", and ``health`` (`health.summary`: how physical the run
+"completed", "terminated by <component> at t=... s" (an FMU ended the run, see `Execution`)
+or "ended early: ...", and ``health`` (`health.summary`: how physical the run
 was, its warnings).
 It is written whether the run completes or not; the partial CSV stays. A ``.parquet``
 output is written as Parquet instead of CSV (needs pyarrow).
@@ -197,6 +198,15 @@ def _temporary(csv: Path, suffix: str) -> Path:
     return Path(name)
 
 
+def failure_line(error: CosimError) -> str:
+    """The cause of a failed run on one line: a component's error with the last message
+    its FMU logged (often the only place the cause is named, e.g. a failed instantiation)."""
+    if not isinstance(error, ComponentError):
+        return " ".join(str(error).split())
+    last = f"; FMU log: {' '.join(error.log[-1].split())}" if error.log else ""
+    return error.summary + last
+
+
 def run_file(scenario_file: str | Path, output: str | Path | None = None, progress: bool | None = None,
              one_thread: bool = False, warn: Callable[[str], None] | None = None,
              overrides: tuple[Override, ...] = (), results_format: str | None = None) -> dict:
@@ -232,19 +242,21 @@ def _run_to(scenario_file, scenario, built, text, output, progress, one_thread, 
             meta, failure = _run(scenario_file, scenario, built, text, csv, partial, progress, one_thread, clock)
             meta["overrides"] = [override.option for override in overrides]
             sidecar.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-            if partial.stat().st_size:  # the recorder began: keep what it wrote, end marker included
+            recorded = partial.stat().st_size > 0
+            if recorded:  # the recorder began: keep what it wrote, end marker included
                 os.replace(partial, csv)
             os.replace(sidecar, sidecar_path(csv))
         finally:
             for leftover in (partial, sidecar):
                 leftover.unlink(missing_ok=True)
+    kept = (f" (partial results kept in {csv})" if recorded
+            else f" (nothing recorded; the run is described in {sidecar_path(csv)})")
     if isinstance(failure, Terminated):
-        raise RunTerminated(f"terminated (partial results kept in {csv})") from None
+        raise RunTerminated(f"terminated{kept}") from None
     if isinstance(failure, KeyboardInterrupt):
-        raise RunInterrupted(f"interrupted (partial results kept in {csv})") from None
+        raise RunInterrupted(f"interrupted{kept}") from None
     if isinstance(failure, CosimError):
-        raise RunFailed(f"{failure.summary if isinstance(failure, ComponentError) else failure} "
-                        f"(partial results kept in {csv})", failure) from failure
+        raise RunFailed(f"{failure_line(failure)}{kept}", failure) from failure
     if failure is not None:
         raise failure
     return meta
@@ -289,7 +301,7 @@ def _run(scenario_file: Path, scenario, built, text: str, csv: Path, partial: Pa
     try:
         summary = execution.run()
         coupling = summary.coupling
-        meta["status"] = "completed"
+        meta["status"] = summary.terminated or "completed"
         meta["coupling"] = {k: v for k, v in vars(summary.coupling).items() if isinstance(v, (int, float))}
         meta["coupling"]["algebraic_loops"] = [vars(loop) for loop in summary.coupling.algebraic_loops]
         end_time = summary.end_time

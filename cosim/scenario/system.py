@@ -16,6 +16,7 @@ The external force inputs leg.F_ext_x / F_ext_z are driven by engine events only
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -26,6 +27,7 @@ from cosim.engine import (
     ConnectionCheckError,
     Connection,
     FmuComponent,
+    FmuFileError,
     PythonComponent,
     Ramp,
     SetValue,
@@ -149,7 +151,7 @@ def leg_models(s: Scenario, muscle_defaults: dict[str, float]) -> tuple[LegParam
     gait = GaitParameters(step_length=s.step_length, step_period=s.step_period, clearance=g.clearance,
                           hip_height=s.hip_height, n_steps=s.n_steps)
     muscle = {**muscle_defaults, **s.muscle}
-    K, K3, K_tendon = muscle["K"], muscle["K3"], muscle["K_tendon"]
+    K, K3, K_tendon = (muscle[name] for name in MUSCLE_LAW)
     control = ControlParameters(
         kp=s.control.kp, kd=s.control.kd,
         distribution=DistributionParameters(method=s.distribution, pretension=tuple(s.co_contraction),
@@ -496,11 +498,30 @@ class JointDriveLeg(LegComponent):
 # -- FMUs and the system ---------------------------------------------------------------------
 
 
+MUSCLE_LAW = ("K", "K3", "K_tendon")
+"""The Muscle FMU parameters the controller's static muscle law takes over (`leg_models`)."""
+
+
 @dataclass(frozen=True)
 class Models:
     drive: Path
     muscle: Path
     joint_drive: Path | None = None
+
+
+MODEL_KEYS = {"drive": "MotorDrive", "muscle": "Muscle", "joint_drive": "JointDrive"}
+"""`fmus:` key -> the model it stands for."""
+NEEDED = {
+    "drive": ("Kp", "Kd", "x_start", "V_max", "ratio", "r_drum",
+              *(f"motor.{n}" for n in ("J", "b", "Ke", "Kt", "L", "R"))),
+    "muscle": MUSCLE_LAW,
+    "joint_drive": ("k_gear", "drive.ratio", "drive.r_drum"),
+}
+"""Per `fmus:` key, the FMU parameters the leg system sets or reads: `drive_start_values`
+and `numerics.numerical_warnings` (MotorDrive), `leg_models` (Muscle),
+`joint_drive_start_values` and `JointDriveLeg` (JointDrive)."""
+STARTED = {"joint_drive": ("drive.motor.phi", "drive.motor.w")}
+"""Per `fmus:` key, the FMU's state variables whose start values the leg system sets."""
 
 
 def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
@@ -529,6 +550,31 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
             built[result.model] = result.fmu
     joint_drive = explicit.get("joint_drive") or built.get("JointDrive")
     return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"], joint_drive)
+
+
+def _probe(path: Path, key: str) -> FmuComponent:
+    """The FMU of `fmus.<key>` read (not loaded), checked to have what the leg system sets
+    or reads (`NEEDED`, `STARTED`); a broken FMU or one of another model is a ModelError at
+    that key."""
+    try:
+        component = FmuComponent(path, f"probe_{key}")
+    except FmuFileError as error:
+        raise ModelError(("fmus", key), str(error)) from None
+    found = component.variables
+    lacking = [f"parameter {n}" for n in NEEDED[key]
+               if n not in found or found[n].causality is not Causality.PARAMETER]
+    lacking += [f"variable {n}" for n in STARTED.get(key, ()) if n not in found]
+    if lacking:
+        raise ModelError(("fmus", key), f"{path} is not a {MODEL_KEYS[key]} FMU: missing {', '.join(lacking)}")
+    return component
+
+
+def _component_key(message: str, keys: dict[str, str]) -> tuple:
+    """The `fmus:` key path of the FMU a system error is about: `fmus.<key>` if the
+    components it names (``keys``: component name -> `fmus:` key) are of one key only, else
+    `fmus`."""
+    named = {keys[name] for name in re.findall(r"([A-Za-z_]\w*)\.", message) if name in keys}
+    return ("fmus", *named) if len(named) == 1 else ("fmus",)
 
 
 def parameter_values(component: FmuComponent, overrides: dict, *key) -> dict[str, float]:
@@ -616,8 +662,8 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     """The engine System, events and recorded outputs of scenario `s`. Raises ModelError
     (with the YAML key path) for a parameter or output the models do not have."""
     models = fmu_paths(s, base)
-    probe = FmuComponent(models.drive, "probe_drive")
-    muscle_probe = FmuComponent(models.muscle, "probe_muscle")
+    probe = _probe(models.drive, "drive")
+    muscle_probe = _probe(models.muscle, "muscle")
     s = s.model_copy(update={"motor": parameter_values(probe, s.motor, "motor"),
                              "muscle": parameter_values(muscle_probe, s.muscle, "muscle")})
     for muscle, gains in s.gains.items():  # in the FMU's SI units
@@ -625,7 +671,7 @@ def build(s: Scenario, base: Path | None = None) -> Built:
     muscle_defaults = {name: v.start for name, v in muscle_probe.variables.items()}
     joint_probe = joint_defaults = None
     if s.actuation == "conventional":
-        joint_probe = FmuComponent(models.joint_drive, "probe_joint_drive")
+        joint_probe = _probe(models.joint_drive, "joint_drive")
         parameter_values(joint_probe, s.joint_drive, "joint_drive")
         parameter_values(joint_probe, {f"drive.{k}": v for k, v in s.motor.items()}, "motor")
         joint_defaults = {name: v.start for name, v in joint_probe.variables.items()}
@@ -681,13 +727,15 @@ def build(s: Scenario, base: Path | None = None) -> Built:
                 Connection(f"leg.qd_{jn}", f"{drive}.w_joint"),
                 Connection(f"{drive}.tau", f"leg.tau_drive_{jn}"),
             ]
+    fmu_keys = {c.name: key for c in components if isinstance(c, FmuComponent)
+                for key, path in vars(models).items() if path is not None and c.path == path}
     try:
         system = System(components, connections)
     except ConnectionCheckError as error:  # FMUs whose variables do not fit the leg system
-        raise ModelError(("fmus",), str(error)) from None
+        raise ModelError(_component_key(str(error), fmu_keys), str(error)) from None
     loose = [v for v in system.unconnected_inputs() if not v.startswith("leg.F_ext_")]
     if loose:
-        raise ModelError(("fmus",), f"inputs left unconnected: {', '.join(loose)}")
+        raise ModelError(_component_key(" ".join(loose), fmu_keys), f"inputs left unconnected: {', '.join(loose)}")
     outputs = s.outputs if s.outputs is not None else default_outputs(s)
     names = {c.name: c for c in components}
     for i, ref in enumerate(outputs):
