@@ -335,16 +335,24 @@ def read(file: str | Path) -> str:
         raise ScenarioError(f"{file}:{line}: not UTF-8 text (byte 0x{data[error.start]:02x})") from None
 
 
+def build(scenario: Scenario | systems.SystemScenario, base: Path):
+    """The `system.Built` of a leg scenario or the `systems.BuiltSystem` of a system
+    scenario, files relative to `base`; a mistake as `system.ModelError` or
+    `systems.SystemScenarioError` (both: key path, message)."""
+    from .system import build as build_leg
+
+    if isinstance(scenario, systems.SystemScenario):
+        return systems.build_system(scenario, base)
+    return build_leg(scenario, base)
+
+
 def check(scenario: Scenario | systems.SystemScenario, doc: Document):
     """Build the system once to check names against the models; returns the `Built` (or
     `systems.BuiltSystem`), its warnings as 'file:line: key: message' lines."""
-    from .system import ModelError, build
+    from .system import ModelError
 
     try:
-        if isinstance(scenario, systems.SystemScenario):
-            built = systems.build_system(scenario, doc.file.parent)
-        else:
-            built = build(scenario, doc.file.parent)
+        built = build(scenario, doc.file.parent)
     except (ModelError, systems.SystemScenarioError) as error:
         raise doc.error(error.path, error.message) from None
     built.warnings = [f"{doc.file}:{doc.line(path)}: {format_path(path)}: {message}" for path, message in built.warnings]
@@ -387,15 +395,39 @@ def _load_ssp(file: Path):
 # -- key paths (overrides, sweep axes) ------------------------------------------------------
 
 
-def parse_key(key: str) -> tuple:
-    """'external_forces.0.force' or 'external_forces[0].force' -> ('external_forces', 0, 'force')."""
-    parts = re.findall(r"[^.\[\]]+", key)
-    return tuple(int(p) if p.isdigit() else p for p in parts)
+KEY_PART = re.compile(r"""\[\s*"([^"]*)"\s*\]|\[\s*'([^']*)'\s*\]|\[\s*(\d+)\s*\]|\.?([^.\[\]"']+)""")
+"""One part of an axis key path: ["quoted key"] or ['quoted key'], [index], or .name (.0: an index)."""
 
 
-def check_key(path: tuple, data: Any) -> str | None:
-    """Why `path` is not a key of the Scenario schema (given the base's `data`), or None."""
-    annotation: Any = Scenario
+def parse_key(key: str) -> tuple | None:
+    """'external_forces.0.force' or 'external_forces[0].force' -> ('external_forces', 0, 'force');
+    'system.parameters["drive.V_max"]' -> ('system', 'parameters', 'drive.V_max'); None if
+    `key` is not such a path."""
+    parts, at = [], 0
+    while at < len(key):
+        match = KEY_PART.match(key, at)
+        if match is None:
+            return None
+        double, single, index, name = match.groups()
+        if name is not None and (at == 0) == match.group(0).startswith("."):
+            return None  # a name follows a dot, except the first one
+        if double is not None or single is not None:
+            parts.append(double if double is not None else single)
+        elif index is not None:
+            parts.append(int(index))
+        else:
+            parts.append(int(name) if name.isdigit() else name)
+        at = match.end()
+    return tuple(parts)
+
+
+def check_key(path: tuple | None, data: Any, root: type[BaseModel] | None = None) -> str | None:
+    """Why `path` is not a key of the `root` schema (Scenario or SystemScenario, given the
+    base's `data`; default: the schema of `data`), or None. An axis changes an existing entry of a mapping of sections (a
+    system's components) or adds a key to a mapping of values (start values)."""
+    annotation: Any = root or scenario_model(data)
+    if path is None:
+        return 'is not a key path (name.name, name[0], name["key.with.dots"])'
     if not path:
         return "is empty (expected a key path such as muscle.K)"
     for depth, part in enumerate(path):
@@ -403,15 +435,20 @@ def check_key(path: tuple, data: Any) -> str | None:
         annotation = strip_optional(annotation)
         origin = get_origin(annotation)
         if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            if part not in annotation.model_fields:
+            fields = {field.alias or name: field for name, field in annotation.model_fields.items()}
+            if part not in fields:
                 owner = f"'{where}'" if depth else "a scenario"
-                return f"'{part}' is not a key of {owner} (allowed: {', '.join(annotation.model_fields)})"
-            annotation = annotation.model_fields[part].annotation
+                return f"'{part}' is not a key of {owner} (allowed: {', '.join(fields)})"
+            annotation = fields[part].annotation
         elif origin is dict:
             key_type, annotation = get_args(annotation)
             names = get_args(key_type) if get_origin(key_type) is Literal else ()
             if names and part not in names:
                 return f"'{part}' is not a key of '{where}' (allowed: {', '.join(map(str, names))})"
+            section = isinstance(annotation, type) and issubclass(annotation, BaseModel)
+            if section and not names and part not in (data or {}):
+                has = f"it has: {', '.join(data)}" if data else "it has none"
+                return f"'{part}' is not in '{where}' of the base scenario ({has})"
         elif origin in (tuple, list):
             args = get_args(annotation)
             length = len(data) if isinstance(data, (list, tuple)) else 0
