@@ -469,7 +469,7 @@ def _parser() -> argparse.ArgumentParser:
                              help="also run error-controlled variable steps at these relative tolerances, comma-separated")
     convergence.add_argument("--signals", default=None, metavar="A.X,B.Y",
                              help="system scenario: the signals whose error is measured (default: every connected output)")
-    convergence.add_argument("-o", "--output", type=Path, default=Path("out/convergence"), help="folder for the table and plot")
+    convergence.add_argument("-o", "--output", type=_output_path, default=Path("out/convergence"), help="folder for the table and plot")
     _scenario_overrides(convergence)
     convergence.set_defaults(handler=_convergence)
 
@@ -484,13 +484,13 @@ def _parser() -> argparse.ArgumentParser:
                                  "a leg scenario's leg becomes an FMU of its own)",
                                  epilog=_examples("cosim export scenarios/stance_push.yaml -o out/stance_push.ssp"))
     export.add_argument("scenario", type=Path, help="scenario YAML file (leg or system)")
-    export.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
+    export.add_argument("-o", "--output", type=_output_path, required=True, help="the .ssp file to write")
     export.set_defaults(handler=_export)
 
     plot = commands.add_parser("plot", help="figures of a results CSV (paper figs. 5-10, muscles, drives, hip path, gait)",
                                epilog=_examples("cosim plot out/stance_push.csv   # into out/stance_push_plots/"))
     plot.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
-    plot.add_argument("-o", "--output", type=Path, default=None,
+    plot.add_argument("-o", "--output", type=_output_path, default=None,
                       help="folder for the figures (default: <results stem>_plots next to the CSV)")
     plot.add_argument("--format", default="png", help="comma-separated formats among png,pdf,svg (default: png)")
     plot.add_argument("--dpi", type=int, default=200, help="resolution of PNG figures (default: 200)")
@@ -501,13 +501,13 @@ def _parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="one self-contained HTML report of a run (figures, gait animation, health)",
                                  epilog=_examples("cosim report out/stance_push.csv   # out/stance_push.html"))
     report.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
-    report.add_argument("-o", "--output", type=Path, default=None, help="HTML file (default: <results stem>.html next to the CSV)")
+    report.add_argument("-o", "--output", type=_output_path, default=None, help="HTML file (default: <results stem>.html next to the CSV)")
     report.set_defaults(handler=_report)
 
     animate = commands.add_parser("animate", help="the gait as a GIF or MP4 (one frame per 1/fps s of simulated time)",
                                   epilog=_examples("cosim animate out/walking_push.csv -o out/gait.gif"))
     animate.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
-    animate.add_argument("-o", "--output", type=Path, required=True, help="gait.gif or gait.mp4")
+    animate.add_argument("-o", "--output", type=_output_path, required=True, help="gait.gif or gait.mp4")
     animate.add_argument("--fps", type=float, default=25.0, help="frames per simulated second, played in real time (default 25)")
     animate.add_argument("--dpi", type=int, default=100, help="pixels per inch of the 6.4 in wide frames (default 100)")
     animate.set_defaults(handler=_animate)
@@ -550,7 +550,7 @@ def _parser() -> argparse.ArgumentParser:
                                      "'actuation' and the push force, write comparison.csv and comparison.png",
         epilog=_examples("cosim actuations scenarios/sweeps/actuation_push.yaml -o out/actuations"))
     actuations.add_argument("sweep", type=Path, help="sweep YAML whose axes are actuation and external_forces.0.force")
-    actuations.add_argument("-o", "--output", type=Path, default=Path("out/actuations"),
+    actuations.add_argument("-o", "--output", type=_output_path, default=Path("out/actuations"),
                             help="folder of comparison.csv and comparison.png")
     actuations.add_argument("--runs", type=Path, default=None,
                             help="folder of the sweep's runs (default: the sweep's output:, else out/sweeps/<name>)")
@@ -561,7 +561,7 @@ def _parser() -> argparse.ArgumentParser:
                                "(e.g. with and without stiffness control)",
         epilog=_examples("cosim side-by-side scenarios/stiffness_control/stance_push_off.yaml scenarios/stiffness_control/stance_push_on.yaml"))
     side.add_argument("scenarios", type=Path, nargs="+", help="scenario YAML files")
-    side.add_argument("-o", "--output", type=Path, default=Path("out/side_by_side"),
+    side.add_argument("-o", "--output", type=_output_path, default=Path("out/side_by_side"),
                       help="folder for the runs, side_by_side.csv and side_by_side.png")
     side.set_defaults(handler=_side_by_side)
 
@@ -578,7 +578,7 @@ def _parser() -> argparse.ArgumentParser:
     capacity.add_argument("--gravity", action="store_true", help="shift the polygons by the gravity torques")
     capacity.add_argument("--velocity", action="store_true", help="shift them by the velocity torques C qd")
     capacity.add_argument("--every", type=int, default=1, help="analyse every n-th recorded or planned posture")
-    capacity.add_argument("-o", "--output", type=Path, default=None, help="folder (default: out/<stem>_capacity)")
+    capacity.add_argument("-o", "--output", type=_output_path, default=None, help="folder (default: out/<stem>_capacity)")
     capacity.set_defaults(handler=_capacity)
 
     stiffness = commands.add_parser("stiffness", help="end-point stiffness under co-contraction: a pretension sweep "
@@ -588,7 +588,7 @@ def _parser() -> argparse.ArgumentParser:
     stiffness.add_argument("--posture", action="append", metavar="HIP,KNEE,ANKLE", help="stance posture in rad instead")
     stiffness.add_argument("--pretension", default="0:200:21", help="START:STOP:NUM pretension of every pair, N")
     stiffness.add_argument("--K3", type=float, default=3e7, help="progressive spring term of the second law, N/m^3")
-    stiffness.add_argument("-o", "--output", type=Path, default=Path("out/stiffness"), help="folder")
+    stiffness.add_argument("-o", "--output", type=_output_path, default=Path("out/stiffness"), help="folder")
     stiffness.set_defaults(handler=_stiffness)
     return parser
 

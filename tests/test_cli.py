@@ -149,3 +149,14 @@ def test_progress_off_a_terminal_is_a_line_every_few_seconds(monkeypatch):
     lines.update(3)
     lines.close()
     assert stream.getvalue().splitlines() == ["job: 1/4 step (25 %), 0 s", "job: 4/4 step (100 %), 0 s"]
+
+
+@pytest.mark.parametrize("argv", [
+    ["plot", "results/stance.csv"], ["report", "results/stance.csv"], ["convergence", "scenarios/stance.yaml"],
+    ["capacity", "scenarios/stance.yaml"], ["export", "scenarios/stance.yaml"],
+])
+def test_an_empty_output_path_is_refused_by_every_command(argv, capsys):
+    """-o '' would silently mean the current folder."""
+    with pytest.raises(SystemExit) as exit_:
+        main([*argv, "-o", ""])
+    assert exit_.value.code == 2 and "argument -o/--output: an empty path" in capsys.readouterr().err

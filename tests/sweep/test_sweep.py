@@ -6,6 +6,7 @@ others, and a re-run that reuses completed runs and redoes failed ones."""
 import csv
 import json
 import math
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -106,9 +107,12 @@ def test_a_failing_run_is_reported_and_the_others_complete(write_sweep, tmp_path
     row = failed.iloc[0]
     assert json.loads(row["external_forces.0.force"]) == [1e9, 0.0]   # the 1e9 N push
     assert row["error"].startswith("ComponentError: component 'drive_")
-    assert "failed in fmi2SetReal at t=0.051" in row["error"] and "\n" not in row["error"]  # NaN refused at the set
+    failed_at = re.search(r"failed in fmi2SetReal at t=(0\.05\d*)", row["error"])  # NaN refused at the set
+    assert failed_at and "\n" not in row["error"], row["error"]
     assert all(math.isnan(row[m]) for m in METRICS)
-    assert Path(row["csv"]).read_text().splitlines()[-1].startswith("# run ended early at t=0.05")  # partial CSV kept
+    last = Path(row["csv"]).read_text().splitlines()[-1]  # the partial CSV kept, ended where the run failed
+    assert last.startswith("# run ended early at t=") and float(last.split("t=")[1].split()[0]) == pytest.approx(
+        float(failed_at.group(1)) - 0.001, abs=1.1e-3), last
     sidecar = json.loads((plan.runs_dir / f"{row['run']}.csv.json").read_text())
     assert sidecar["status"].startswith("ended early")
     assert (result.table["status"] == "completed").sum() == 3
