@@ -206,86 +206,81 @@ def _group_grid(r: Results, side: str, group: str, needs: str):
     return [(p, ms) for p, ms in rows if ms]
 
 
-def muscle_forces(r: Results) -> list[Drawn]:
-    drawn = []
+def _muscle_panels(r: Results, needs: str):
+    """Per leg side and muscle group with a muscle that has the `needs` column: (side, group,
+    rows of `_group_grid`, figure, axes, cells), cells the (row, column, axes, muscle) of every
+    muscle panel (the grid's unused panels hidden, the bottom row's x axis labelled)."""
     for side in r.sides:
         for group in GROUPS:
-            rows = _group_grid(r, side, group, "muscle_{side}{m}.f")
+            rows = _group_grid(r, side, group, needs)
             if not rows:
                 continue
             cols = max(len(ms) for _, ms in rows)
             fig, axes = style.panels(len(rows), cols, height=1.9)
-            for i, (pair, ms) in enumerate(rows):
+            cells = []
+            for i, (_, ms) in enumerate(rows):
                 for j in range(cols):
-                    ax = axes[i, j]
-                    if j >= len(ms):
-                        ax.set_visible(False)
-                        continue
-                    m = ms[j]
-                    if r.has(f"leg.{side}f_ref_{m}"):
-                        ax.plot(r.time, r.get(f"leg.{side}f_ref_{m}"), label="reference", **style.REFERENCE)
-                    ax.plot(r.time, r.get(f"muscle_{side}{m}.f"), label="muscle force", **style.ACTUAL)
-                    if r.has(f"muscle_{side}{m}.slack"):
-                        slack = r.get(f"muscle_{side}{m}.slack") > 0.5
-                        if slack.any():
-                            ax.fill_between(r.time, 0, 1, where=slack, transform=ax.get_xaxis_transform(),
-                                            label="slack", **style.SLACK)
-                    ax.set_title(f"{side}{m}")
-                    ax.set_ylabel("force [N]")
-                    style.mark_events(ax, r.push_times)
-                    if i == j == 0:
-                        ax.legend(loc="best")
+                    if j < len(ms):
+                        cells.append((i, j, axes[i, j], ms[j]))
+                    else:
+                        axes[i, j].set_visible(False)
             for ax in axes[-1]:
                 ax.set_xlabel("time [s]")
-            drawn.append(Drawn(f"muscle_forces_{group}{_suffix(side)}", fig,
-                               f"Forces of the {GROUP_NAMES[group]} muscles of the {_leg_label(side)} (rows: pairs "
-                               f"{', '.join(str(p) for p, _ in rows)}; extensor e, flexor f): force reference of the "
-                               f"distribution (dashed) and the Muscle FMU's force (solid); shaded: slack (no force). "
-                               f"{_drive_values(r)}. " + run_sentence(r)))
+            yield side, group, rows, fig, cells
+
+
+def muscle_forces(r: Results) -> list[Drawn]:
+    drawn = []
+    for side, group, rows, fig, cells in _muscle_panels(r, "muscle_{side}{m}.f"):
+        for i, j, ax, m in cells:
+            if r.has(f"leg.{side}f_ref_{m}"):
+                ax.plot(r.time, r.get(f"leg.{side}f_ref_{m}"), label="reference", **style.REFERENCE)
+            ax.plot(r.time, r.get(f"muscle_{side}{m}.f"), label="muscle force", **style.ACTUAL)
+            if r.has(f"muscle_{side}{m}.slack"):
+                slack = r.get(f"muscle_{side}{m}.slack") > 0.5
+                if slack.any():
+                    ax.fill_between(r.time, 0, 1, where=slack, transform=ax.get_xaxis_transform(),
+                                    label="slack", **style.SLACK)
+            ax.set_title(f"{side}{m}")
+            ax.set_ylabel("force [N]")
+            style.mark_events(ax, r.push_times)
+            if i == j == 0:
+                ax.legend(loc="best")
+        drawn.append(Drawn(f"muscle_forces_{group}{_suffix(side)}", fig,
+                           f"Forces of the {GROUP_NAMES[group]} muscles of the {_leg_label(side)} (rows: pairs "
+                           f"{', '.join(str(p) for p, _ in rows)}; extensor e, flexor f): force reference of the "
+                           f"distribution (dashed) and the Muscle FMU's force (solid); shaded: slack (no force). "
+                           f"{_drive_values(r)}. " + run_sentence(r)))
     return drawn
 
 
 def motor_electrical(r: Results) -> list[Drawn]:
     drawn = []
     v_max = r.parameter("motor", "V_max")
-    for side in r.sides:
-        for group in GROUPS:
-            rows = _group_grid(r, side, group, "drive_{side}{m}.V")
-            if not rows:
-                continue
-            cols = max(len(ms) for _, ms in rows)
-            fig, axes = style.panels(len(rows), cols, height=1.9)
-            for i, (pair, ms) in enumerate(rows):
-                for j in range(cols):
-                    ax = axes[i, j]
-                    if j >= len(ms):
-                        ax.set_visible(False)
-                        continue
-                    m = ms[j]
-                    V = r.get(f"drive_{side}{m}.V")
-                    ax.plot(r.time, V, label="applied V", **style.ACTUAL)
-                    if r.has(f"drive_{side}{m}.V_demand"):
-                        limit = 1.5 * max(1.0, float(np.nanmax(np.abs(V), initial=0.0)))
-                        ax.plot(r.time, np.clip(r.get(f"drive_{side}{m}.V_demand"), -limit, limit),
-                                label="demanded (clipped view)", **style.REFERENCE)
-                    ax.set_ylabel("voltage [V]")
-                    ax.set_title(f"drive_{side}{m}")
-                    style.mark_events(ax, r.push_times)
-                    if r.has(f"drive_{side}{m}.i"):
-                        current = ax.twinx()
-                        current.grid(False)
-                        current.plot(r.time, r.get(f"drive_{side}{m}.i"), label="current", color="tab:red", lw=0.8)
-                        current.set_ylabel("current [A]", color="tab:red")
-                        current.spines["right"].set_visible(True)
-                    if i == j == 0:
-                        ax.legend(loc="upper left")
-            for ax in axes[-1]:
-                ax.set_xlabel("time [s]")
-            drawn.append(Drawn(f"motor_electrical_{group}{_suffix(side)}", fig,
-                               f"Drives of the {GROUP_NAMES[group]} muscles of the {_leg_label(side)}: applied "
-                               f"voltage (solid, saturating at +-V_max = {_num(v_max, 'V')}), the controller's "
-                               f"unsaturated demand (dashed, clipped to 1.5x the applied range) and current (red, "
-                               f"right axis). " + run_sentence(r)))
+    for side, group, rows, fig, cells in _muscle_panels(r, "drive_{side}{m}.V"):
+        for i, j, ax, m in cells:
+            V = r.get(f"drive_{side}{m}.V")
+            ax.plot(r.time, V, label="applied V", **style.ACTUAL)
+            if r.has(f"drive_{side}{m}.V_demand"):
+                limit = 1.5 * max(1.0, float(np.nanmax(np.abs(V), initial=0.0)))
+                ax.plot(r.time, np.clip(r.get(f"drive_{side}{m}.V_demand"), -limit, limit),
+                        label="demanded (clipped view)", **style.REFERENCE)
+            ax.set_ylabel("voltage [V]")
+            ax.set_title(f"drive_{side}{m}")
+            style.mark_events(ax, r.push_times)
+            if r.has(f"drive_{side}{m}.i"):
+                current = ax.twinx()
+                current.grid(False)
+                current.plot(r.time, r.get(f"drive_{side}{m}.i"), label="current", color="tab:red", lw=0.8)
+                current.set_ylabel("current [A]", color="tab:red")
+                current.spines["right"].set_visible(True)
+            if i == j == 0:
+                ax.legend(loc="upper left")
+        drawn.append(Drawn(f"motor_electrical_{group}{_suffix(side)}", fig,
+                           f"Drives of the {GROUP_NAMES[group]} muscles of the {_leg_label(side)}: applied "
+                           f"voltage (solid, saturating at +-V_max = {_num(v_max, 'V')}), the controller's "
+                           f"unsaturated demand (dashed, clipped to 1.5x the applied range) and current (red, "
+                           f"right axis). " + run_sentence(r)))
     return drawn
 
 
