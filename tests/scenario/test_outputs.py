@@ -1,6 +1,7 @@
 """Where `cosim run` may write: bad -o paths are one line and exit 2 before anything runs, an
 input is never overwritten, and concurrent writers of one output never garble it."""
 
+import json
 import shutil
 import signal
 import subprocess
@@ -110,5 +111,7 @@ def test_concurrent_writers_of_one_output(tmp_path):
         f"cosim run: error: {csv}: another cosim run is writing it (it holds {csv}.lock); "
         "wait for it or choose another -o"]
     frame = pd.read_csv(csv, comment="#")
-    assert len(frame) == 2001 and frame["time"].is_monotonic_increasing and not csv.read_text().count("#")
+    meta = json.loads(csv.with_name(csv.name + ".json").read_text())
+    steps = round((meta["stop_time"] - meta["start_time"]) / meta["step"])
+    assert len(frame) == steps + 1 and frame["time"].is_monotonic_increasing and not csv.read_text().count("#")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["walk.csv", "walk.csv.json"]

@@ -56,4 +56,4 @@ def test_walking_push_csv_is_byte_identical_to_the_previous_writer(tmp_path):
               observers=[Recorder(built.outputs, [CsvWriter(new)]), ReferenceWriter(built.outputs, old)]).run()
     assert len(built.outputs) > 200  # the default outputs, every step
     assert new.read_bytes() == old.read_bytes()
-    assert len(new.read_text().splitlines()) == 1 + 2001
+    assert len(new.read_text().splitlines()) == 1 + round((sim.stop_time - sim.start_time) / sim.step) + 1

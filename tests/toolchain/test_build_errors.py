@@ -124,8 +124,8 @@ def test_an_error_after_the_front_end_replaces_no_fmu(project):
     fmus = project / "fmus"
     before = _snapshot(fmus)
     (project / "modelica" / "Zsingular.mo").write_text(SINGULAR)
-    result = cosim("build", "--force", cwd=project)
-    assert result.returncode != 0 and result.stderr.count("\n") == 1
+    result = cosim("build", "--force", "-q", cwd=project)  # -q: no "building FMU ..." progress lines
+    assert result.returncode != 0 and result.stderr.count("\n") == 1, result.stderr
     assert "Zsingular.mo: the equations are structurally singular" in result.stderr
     assert _snapshot(fmus) == before  # no FMU, record or scratch folder changed or left
 
