@@ -56,7 +56,7 @@ def test_table_rows_do_not_depend_on_the_block_size():
 
 
 def test_parquet_holds_the_recorded_doubles_and_the_early_end(tmp_path):
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
     table = Table()
     run_with([table, ParquetWriter(tmp_path / "out.parquet", group_rows=64)])
     written = pq.read_table(tmp_path / "out.parquet")
