@@ -13,11 +13,12 @@ import numpy as np
 import pandas as pd
 
 from cosim.leg import MuscleParameters, Phase
+from cosim.leg.params import JOINT_NAMES
 
 from .capacity import ACTUATIONS, BUDGETS, Capacity, capacity
 from .figures import capacity_figure, co_contraction_figure, time_series_figure
 from .leg import Muscles, Posture, StaticLeg
-from .series import JOINT_NAMES, capacity_table, co_contraction_sweep, holding_forces, stiffness_table
+from .series import capacity_table, co_contraction_sweep, holding_forces, stiffness_table
 from .stiffness import end_point_stiffness
 
 FIGURES_PER_POSTURE = 12

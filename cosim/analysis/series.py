@@ -9,12 +9,12 @@ import pandas as pd
 from cosim.leg import DistributionParameters, GaitParameters, MuscleParameters, Phase, distribute
 from cosim.leg import MUSCLES, joint_reference, stance_target
 from cosim.leg.kinematics import full_angles
+from cosim.leg.params import JOINT_NAMES
 
 from .capacity import ACTUATIONS, Capacity
 from .leg import PAIRS, Muscles, Posture, StaticLeg
 from .stiffness import end_point_stiffness
 
-JOINT_NAMES = ("hip", "knee", "ankle")
 
 
 def recorded_postures(results: pd.DataFrame, prefix: str = "leg.") -> list[Posture]:

@@ -40,10 +40,10 @@ import numpy as np
 
 from .jit import kernel
 from .layout import Field, Layout
-from .params import LegParameters
+from .params import JOINT_NAMES, LegParameters
 
 LEGS = ("L", "R")
-JOINTS = tuple(f"{j}_{leg}" for leg in LEGS for j in ("hip", "knee", "ankle"))
+JOINTS = tuple(f"{j}_{leg}" for leg in LEGS for j in JOINT_NAMES)
 """Joint names in the order of tau and of q[3:]."""
 COORDINATES = ("x", "z", "pitch", *JOINTS)
 """Generalised coordinates q (m, m, rad, then the joints, rad)."""
@@ -162,7 +162,7 @@ class JointLimits:
     damping: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("hip", "knee", "ankle"):
+        for name in JOINT_NAMES:
             lo, hi = getattr(self, name)
             if not lo < hi:
                 raise ValueError(f"JointLimits.{name} must be (min, max) with min < max, got {(lo, hi)}")

@@ -52,9 +52,9 @@ from .jit import kernel
 from .kinematics import A_LENGTH, B_LENGTH, Phase, UnreachableError, _joint_reference, _reachable, chain, unreachable
 from .layout import Field, Layout
 from .muscles import MUSCLES, REST_LENGTH, MuscleParameters, _forces, _joint_side, _static, moment_arms
+from .params import JOINT_NAMES
 from .trajectory import N_STEPS, STEP_LENGTH, STEP_PERIOD, GaitParameters, _foot_path, _hip, _swing_foot, step_index
 
-JOINT_NAMES = ("hip", "knee", "ankle")
 
 
 @dataclass(frozen=True)

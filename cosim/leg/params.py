@@ -7,6 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 
 
+JOINT_NAMES = ("hip", "knee", "ankle")
+"""The joints of a leg, in the order of its joint angle vector q (`kinematics.HIP` .. `ANKLE`)."""
+
+
 @dataclass(frozen=True)
 class LegParameters:
     """Two-link planar leg, SI units.

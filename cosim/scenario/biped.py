@@ -38,13 +38,14 @@ from cosim.leg import (
 )
 from cosim.leg.biped import POINT_INDEX, _frames, _point
 from cosim.leg.biped_control import LEG, ROBOT
+from cosim.leg.params import JOINT_NAMES
 from cosim.leg.distribution import DistributionParameters
 from cosim.leg.layout import Field, Layout
 
 from .schema import Scenario
 
 SIDES = ("left", "right")
-JOINT_NAMES = ("hip", "knee", "ankle")
+"""Leg 0 and leg 1, the prefixes of their variables."""
 
 INPUTS = Layout([Field("F_ext_x", "N"), Field("F_ext_z", "N")])
 BODY = Layout([Field("hip_x", "m"), Field("hip_z", "m"), Field("hip_vx", "m/s"), Field("hip_vz", "m/s"),

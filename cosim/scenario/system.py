@@ -52,19 +52,17 @@ from cosim.leg import (
     moment_arms,
 )
 from cosim.leg.stiffness_control import StiffnessControl, StiffnessControlParameters
-from cosim.leg.kinematics import JOINTS, Phase
+from cosim.leg.kinematics import JOINTS
 from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TORQUE_ERROR, V_REF, X_REF
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
-from .biped import BipedComponent, biped_default_outputs
+from .biped import JOINT_NAMES, SIDES, BipedComponent, biped_default_outputs
 from .numerics import numerical_warnings
 from .quantities import UnitMismatch, magnitude, pint_unit
 from .schema import GAIN_SI, Scenario
 from .systems import engine_algorithm
 
-SIDES = ("left", "right")
-JOINT_NAMES = ("hip", "knee", "ankle")
 
 
 class ModelError(UserError):
