@@ -16,7 +16,6 @@ parent of that folder instead of ``__pycache__``. This sets numba's process-wide
 folder (``numba.config.CACHE_DIR``) before the first kernel is made.
 """
 
-import hashlib
 import os
 import shutil
 import time
@@ -27,20 +26,14 @@ import numba
 from numba import njit
 from numba.core import event
 
+from cosim.cache import sources_hash
+
 PACKAGE = Path(__file__).resolve().parent
-
-
-def sources_hash(package: Path = PACKAGE) -> str:
-    """SHA-256 (16 hex digits) of the names and contents of the package's ``.py`` files."""
-    digest = hashlib.sha256()
-    for path in sorted(package.glob("*.py")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    return digest.hexdigest()[:16]
 
 
 def _cache_folder() -> Path:
     base = Path(os.environ["NUMBA_CACHE_DIR"]) if os.environ.get("NUMBA_CACHE_DIR") else PACKAGE / "__pycache__"
-    folder = base / f"leg-kernels-{sources_hash()}"
+    folder = base / f"leg-kernels-{sources_hash(PACKAGE)}"
     for stale in base.glob("leg-kernels-*"):
         if stale != folder and stale.is_dir():
             shutil.rmtree(stale, ignore_errors=True)
