@@ -9,6 +9,7 @@ from fmpy import fmi2
 from fmpy.logging import addLoggerProxy
 
 from cosim.toolchain.builder import build_all
+from tests.engine.fmus.build import MODELS, build
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELICA = ROOT / "modelica"
@@ -31,6 +32,17 @@ def fmu_dirs(tmp_path_factory) -> dict[int, Path]:
         build_all(MODELICA, out, fmi_version=version)
         dirs[version] = out
     return dirs
+
+
+@pytest.fixture(scope="session")
+def test_fmus(tmp_path_factory) -> dict[int, Path]:
+    """FMI version -> folder with the engine's test FMUs (tests/engine/fmus): typed.fmu (every
+    variable type), timed.fmu, ball.fmu and stopper.fmu."""
+    out = tmp_path_factory.mktemp("test-fmus")
+    for version in (2, 3):
+        for model in MODELS:
+            build(model, version, out)
+    return {version: out / f"fmi{version}" for version in (2, 3)}
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -64,6 +64,14 @@ class RunFailed(UserError):
         self.cause = cause
 
 
+def one_line(error: BaseException) -> str:
+    """'Type: message' on one line (a failed run: its cause); an FMU's captured log is left out."""
+    if isinstance(error, RunFailed):
+        error = error.cause
+    text = error.summary if isinstance(error, ComponentError) else str(error)
+    return " ".join(f"{type(error).__name__}: {text}".split())
+
+
 class RunInterrupted(UserError):
     """Ctrl-C during a run; the results so far are kept."""
 

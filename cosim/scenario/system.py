@@ -550,6 +550,11 @@ def fmu_paths(s: Scenario, base: Path | None = None) -> Models:
     return Models(explicit.get("drive") or built["MotorDrive"], explicit.get("muscle") or built["Muscle"], joint_drive)
 
 
+def supply_voltage(drive_fmu: Path) -> float:
+    """The MotorDrive FMU's default supply voltage V_max, V."""
+    return float(FmuComponent(Path(drive_fmu), "probe_drive").variables["V_max"].start)
+
+
 def _probe(path: Path, key: str) -> FmuComponent:
     """The FMU of `fmus.<key>` read (not loaded), checked to have what the leg system sets
     or reads (`NEEDED`, `STARTED`); a broken FMU or one of another model is a ModelError at

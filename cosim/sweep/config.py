@@ -39,10 +39,10 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator
 
-from cosim.engine import ComponentError
+from cosim.cache import sources_hash
 from cosim.scenario import loader, systems
 from cosim.scenario.loader import check_key, parse_key, set_key
-from cosim.scenario.run import RunFailed
+from cosim.scenario.run import one_line
 from cosim.scenario.schema import Count, Number, Scenario, check_name
 
 from . import metrics as metrics_
@@ -154,10 +154,32 @@ class Plan:
         return self.output / "runs"
 
 
-def run_id(scenario: Scenario | systems.SystemScenario) -> str:
-    """Identity of a run: hash of its resolved (validated, defaults filled in) scenario."""
+def run_files(scenario: Scenario | systems.SystemScenario, fmus: dict[str, str]) -> list[Path]:
+    """The FMU and SSP files a run reads: a leg run's drive and muscle FMUs (and joint drive:
+    the scenario's own, else the plan's `fmus`), a system run's component FMUs and package."""
+    if isinstance(scenario, Scenario):
+        return [Path(getattr(scenario.fmus, key) or fmus[key]) for key in fmus]
+    spec = scenario.system
+    return [Path(c.fmu) for c in spec.components.values()] + ([] if spec.ssp is None else [Path(spec.ssp)])
+
+
+def file_hash(path: Path, known: dict[Path, str]) -> str:
+    """SHA-256 of a file's contents (its path if it is not a file), once per file (`known`)."""
+    if path not in known:
+        known[path] = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else f"no file {path}"
+    return known[path]
+
+
+def run_id(scenario: Scenario | systems.SystemScenario, files: list[Path], code: str,
+           known: dict[Path, str] | None = None) -> str:
+    """Identity of a run: a hash of its resolved (validated, defaults filled in) scenario, of
+    the contents of every FMU and SSP file it reads (`run_files`) and of cosim's sources
+    (`code`, `cosim.cache.sources_hash`): a rebuilt FMU or changed code makes a new run."""
     text = json.dumps(scenario.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+    digest = hashlib.sha256(text.encode("utf-8") + b"\0" + code.encode())
+    for file in files:
+        digest.update(b"\0" + file_hash(file, {} if known is None else known).encode())
+    return digest.hexdigest()[:16]
 
 
 def run_yaml(scenario: Scenario | systems.SystemScenario, fmus: dict[str, str]) -> str:
@@ -165,7 +187,7 @@ def run_yaml(scenario: Scenario | systems.SystemScenario, fmus: dict[str, str]) 
     a system scenario's are absolute already)."""
     data = scenario.model_dump(mode="json", by_alias=True)
     if isinstance(scenario, Scenario):
-        data["fmus"] = {key: data["fmus"][key] or fmus[key] for key in ("drive", "muscle")}
+        data["fmus"] = {key: data["fmus"][key] or fmus[key] for key in fmus}
     return yaml.safe_dump(data, sort_keys=False)
 
 
@@ -251,7 +273,7 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
     Builds (or finds) the FMUs once, here in the client. Raises ScenarioError (one line,
     exit code 2) for a mistake in the sweep file or its base scenario; ``overrides``
     (command-line ``--set`` ...) change the base scenario."""
-    from cosim.scenario.system import ModelError, default_outputs, fmu_paths
+    from cosim.scenario.system import ModelError, default_outputs, fmu_paths, supply_voltage
 
     file = Path(file)
     doc = loader.Document(file, loader.read(file))
@@ -265,23 +287,26 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
     base_file = file.parent / sweep.base
     if not base_file.exists():
         raise doc.error(("base",), f"no such scenario file '{base_file}'")
-    try:
-        base_text = loader.read(base_file)
-    except loader.ScenarioError as error:
-        raise doc.error(("base",), str(error)) from None
-    base, base_doc = loader.parse(base_text, base_file, overrides)
+    base, base_doc = _base_scenario(base_file, doc, overrides)
     leg = isinstance(base, Scenario)
     if leg:
         try:
             models = fmu_paths(base, base_file.parent)
         except ModelError as error:
             raise base_doc.error(error.path, error.message) from None
-        fmus = {"drive": str(Path(models.drive).resolve()), "muscle": str(Path(models.muscle).resolve())}
+        fmus = {key: str(Path(path).resolve()) for key, path in vars(models).items() if path is not None}
         recorded = base.outputs if base.outputs is not None else default_outputs(base)
-        v_max_default = _v_max(models.drive)
+        v_max_default = supply_voltage(models.drive)
     else:  # its FMU files absolute, as the runs live elsewhere; its own mistakes at its lines
         base = systems.absolute(base, base_file.parent)
-        fmus, recorded, v_max_default = {}, loader.check(base, base_doc).outputs, None
+        fmus, v_max_default = {}, None
+        if base_doc is None:  # an SSP package: its mistakes are the sweep's `base:`
+            try:
+                recorded = systems.build_system(base, base_file.parent).outputs
+            except systems.SystemScenarioError as error:
+                raise doc.error(("base",), f"{base_file}: {error.message}") from None
+        else:
+            recorded = loader.check(base, base_doc).outputs
     base_data = base.model_dump(mode="json", by_alias=True)
     for key in fmus:  # a leg's explicit FMU files: absolute too
         if base_data["fmus"][key] is not None:
@@ -295,7 +320,7 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
             raise doc.error(("axes", key), problem, key=True)
     metrics = _metrics(sweep, doc, leg, recorded)
 
-    runs = []
+    runs, code, known = [], sources_hash(), {}
     for params in combinations(sweep, doc):
         data = copy.deepcopy(base_data)
         for key, value in params.items():
@@ -306,7 +331,7 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
             continue
         if not leg:
             scenario = systems.absolute(scenario, base_file.parent)  # an axis may name another FMU
-        run = Run(params, scenario, run_id(scenario))
+        run = Run(params, scenario, run_id(scenario, run_files(scenario, fmus), code, known))
         if check_models:
             run.status, run.error = _check_models(scenario, fmus, base_file.parent, paths, doc)
         runs.append(run)
@@ -320,6 +345,23 @@ def load(file: str | Path, output: str | Path | None = None, check_models: bool 
         folder = Path("out") / "sweeps" / name
     return Plan(file=file, name=name, sweep=sweep, base_file=base_file, output=folder.resolve(), runs=runs,
                 metrics=metrics, fmus=fmus, v_max_default=v_max_default, scheduler=sweep.scheduler)
+
+
+def _base_scenario(base_file: Path, doc: loader.Document, overrides: tuple[loader.Override, ...]):
+    """(base scenario, its Document) of the sweep's `base:`: a scenario YAML, or an SSP package
+    run as `cosim run` runs it (`systems.from_ssp`; Document None, no overrides)."""
+    if base_file.suffix.lower() == ".ssp":
+        if overrides:
+            raise loader.ScenarioError(f"{overrides[0].option}: an SSP package (.ssp) runs as it is, without overrides")
+        try:
+            return systems.from_ssp(base_file), None
+        except systems.SystemScenarioError as error:  # it names the file
+            raise doc.error(("base",), error.message) from None
+    try:
+        base_text = loader.read(base_file)
+    except loader.ScenarioError as error:
+        raise doc.error(("base",), str(error)) from None
+    return loader.parse(base_text, base_file, overrides)
 
 
 def _metrics(sweep: Sweep, doc: loader.Document, leg: bool, recorded: tuple[str, ...]) -> tuple[str, ...]:
@@ -362,18 +404,3 @@ def _check_models(scenario, fmus, base_dir, paths, doc) -> tuple[str, str]:
     except Exception as error:  # noqa: BLE001 - the leg model's own checks (ValueError, ...)
         return "invalid", one_line(error)
     return "pending", ""
-
-
-def _v_max(drive_fmu: str | Path) -> float:
-    """The MotorDrive FMU's default supply voltage V_max, V."""
-    from cosim.engine import FmuComponent
-
-    return float(FmuComponent(Path(drive_fmu), "probe_drive").variables["V_max"].start)
-
-
-def one_line(error: BaseException) -> str:
-    """'Type: message' on one line (a failed run: its cause); an FMU's captured log is left out."""
-    if isinstance(error, RunFailed):
-        error = error.cause
-    text = error.summary if isinstance(error, ComponentError) else str(error)
-    return " ".join(f"{type(error).__name__}: {text}".split())

@@ -6,8 +6,11 @@ scenario to ``runs/<id>.yaml``, runs it with ``cosim.scenario.run.run_file`` int
 a small dict (status, error, metrics), never the data. The FMUs were built beforehand in
 the client and are named explicitly in the YAML, so workers never build.
 
-A run is done when its CSV exists and its sidecar says ``"status": "completed"``; a re-run
-reuses those (metrics recomputed from the CSV, in the client) and redoes the others.
+A run is done when its CSV exists and its sidecar says ``"status": "completed"`` (or
+"terminated by ...": an FMU ended it cleanly); a re-run reuses those (metrics recomputed from
+the CSV, in the client) and redoes the others. A run's id hashes its scenario, the FMU and
+SSP files it reads and cosim's sources (`config.run_id`), so a rebuilt FMU or changed code is
+a new run.
 
 Ctrl-C (or SIGTERM) stops a sweep within seconds and quietly: the local cluster's worker
 processes are started with SIGINT ignored (a terminal's Ctrl-C reaches its whole process
@@ -37,11 +40,11 @@ from cosim.compare import read_results
 from cosim.errors import Terminated, UserError
 from cosim.progress import bar as progress_bar
 from cosim.scenario.quantities import magnitude
-from cosim.scenario.run import OutputError, RunInterrupted, RunTerminated, lock_path, sidecar_path
+from cosim.scenario.run import OutputError, RunInterrupted, RunTerminated, lock_path, one_line, sidecar_path
 from cosim.scenario.schema import Scenario
 
 from . import metrics as metrics_
-from .config import Plan, Run, one_line, run_yaml
+from .config import Plan, Run, run_yaml
 
 
 def csv_path(folder: Path, run: str) -> Path:
@@ -49,11 +52,14 @@ def csv_path(folder: Path, run: str) -> Path:
 
 
 def is_done(folder: Path, run: str) -> bool:
+    """True if the run's CSV exists and its sidecar says it completed or an FMU ended it
+    ("terminated by <component> at t=... s": a clean end, which a re-run would repeat)."""
     csv = csv_path(folder, run)
     try:
-        return csv.exists() and json.loads(sidecar_path(csv).read_text(encoding="utf-8")).get("status") == "completed"
+        status = json.loads(sidecar_path(csv).read_text(encoding="utf-8")).get("status")
     except (OSError, ValueError):
         return False
+    return csv.exists() and isinstance(status, str) and (status == "completed" or status.startswith("terminated by "))
 
 
 def push_start(run: Run) -> float:

@@ -144,3 +144,61 @@ def test_mistakes_are_one_line_with_file_key_and_line(write, tmp_path, capsys, t
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"cosim sweep: error: {path}:{line}: ") and "Traceback" not in err
     assert not (tmp_path / "out").exists()          # nothing ran
+
+
+def without_events(text: str) -> str:
+    return text[:text.index("events:")] + text[text.index("simulation:"):]
+
+
+@pytest.mark.parametrize("base", ["pull.ssp", "via.yaml"], ids=["package", "yaml-naming-package"])
+def test_a_sweep_over_a_package_runs_as_the_system_it_was_exported_from(fmus, tmp_path, base):
+    """A package has no events: the drive holds x_ref = 2 mm; axes over its parameters."""
+    (tmp_path / "pull.yaml").write_text(without_events(system_yaml(fmus)))
+    assert main(["export", str(tmp_path / "pull.yaml"), "-o", str(tmp_path / "pull.ssp")]) == 0
+    (tmp_path / "via.yaml").write_text("name: via\nsystem: {ssp: pull.ssp}\nsimulation: {step: 0.001, stop_time: 1.0}\n")
+    (tmp_path / "sweep.yaml").write_text(
+        f'base: {base}\naxes:\n  system.parameters["drive.Kp"]: [20000, 50000]\n  system.parameters["muscle.K"]: [10000]\n'
+        "metrics: [final:drive.x, final:muscle.f]\n")
+    result = execute(load(tmp_path / "sweep.yaml", tmp_path / "out"), progress=False, serial=True)
+    table = result.table
+    assert len(table) == 2 and result.ok
+    for _, row in table.iterrows():
+        kp, k = row['system.parameters["drive.Kp"]'], row['system.parameters["muscle.K"]']
+        (tmp_path / "direct.yaml").write_text(without_events(system_yaml(fmus, kp, k)))
+        assert main(["run", str(tmp_path / "direct.yaml"), "-o", str(tmp_path / "direct.csv"), "-q"]) == 0
+        ours, direct = pd.read_csv(row["csv"], comment="#"), pd.read_csv(tmp_path / "direct.csv", comment="#")
+        pd.testing.assert_frame_equal(ours[direct.columns], direct, check_exact=True)  # the package records every output
+        x, f = steady_state(fmus, kp, k, 0.002)
+        assert row["final:drive.x"] == pytest.approx(x, rel=1e-4) and row["final:muscle.f"] == pytest.approx(f, rel=1e-4)
+
+
+@pytest.mark.parametrize("axis, message", [
+    ('system.parameters["drive.Kpp"]: [1]', 'axes.system.parameters["drive.Kpp"]: component \'drive\' has no variable'),
+    ('system.parameters["nope.Kp"]: [1]', "no component 'nope' (components: drive, muscle)"),
+])
+def test_an_axis_the_package_does_not_have_is_one_line(fmus, tmp_path, capsys, axis, message):
+    (tmp_path / "pull.yaml").write_text(without_events(system_yaml(fmus)))
+    assert main(["export", str(tmp_path / "pull.yaml"), "-o", str(tmp_path / "pull.ssp")]) == 0
+    (tmp_path / "sweep.yaml").write_text(f"base: pull.ssp\naxes:\n  {axis}\nmetrics: [max:muscle.f]\n")
+    assert main(["sweep", str(tmp_path / "sweep.yaml"), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cosim sweep: error: {tmp_path / 'sweep.yaml'}:3: ") and message in err, err
+    assert err.count("\n") == 1 and not (tmp_path / "out").exists()
+
+
+def test_a_base_package_that_is_not_a_zip_is_one_line(tmp_path, capsys):
+    (tmp_path / "bad.ssp").write_text("not a zip")
+    (tmp_path / "sweep.yaml").write_text("base: bad.ssp\naxes:\n  simulation.step: [0.001]\nmetrics: [max:a.b]\n")
+    assert main(["sweep", str(tmp_path / "sweep.yaml"), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"cosim sweep: error: {tmp_path / 'sweep.yaml'}:1: base: "
+                   f"'{tmp_path / 'bad.ssp'}' is not a usable SSP package: not a zip archive\n")
+
+
+def test_overrides_of_a_base_package_are_refused(fmus, tmp_path, capsys):
+    (tmp_path / "pull.yaml").write_text(without_events(system_yaml(fmus)))
+    assert main(["export", str(tmp_path / "pull.yaml"), "-o", str(tmp_path / "pull.ssp")]) == 0
+    (tmp_path / "sweep.yaml").write_text("base: pull.ssp\naxes:\n  simulation.step: [0.001]\nmetrics: [max:muscle.f]\n")
+    assert main(["sweep", str(tmp_path / "sweep.yaml"), "--stop-time", "0.5", "-o", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == ("cosim sweep: error: --stop-time 0.5: an SSP package (.ssp) runs as it is, "
+                                       "without overrides\n")
