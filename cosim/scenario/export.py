@@ -38,7 +38,6 @@ def leg_package(scenario: Scenario, built: Built, path: Path) -> Path:
             c.name: built.fmu_files["drive" if c.name.startswith("drive_") else "muscle"]
             for c in system.components if c.name != "leg"}}
         components = {c.name: (files[c.name], systems.connectors(c)) for c in system.components}
-        parameters = {f"{c.name}.{k}": v for c in system.components if c.name != "leg"
-                      for k, v in c.start_values.items()}
+        parameters = {k: v for c in system.components if c.name != "leg" for k, v in systems.package_values(c).items()}
         return ssp.write(path, scenario.name, components, systems.connection_pairs(system), parameters,
                          (scenario.simulation.start_time, scenario.simulation.stop_time))

@@ -32,7 +32,7 @@ from pydantic import BaseModel, ValidationError
 from cosim.errors import UserError
 
 from . import ssp, systems
-from .schema import Scenario, semantic_errors
+from .schema import Scenario, semantic_errors, shown
 
 
 class ScenarioError(UserError):
@@ -271,12 +271,6 @@ def error_message(error: dict, root: type[BaseModel] = Scenario) -> tuple[Path_,
     if given is not None and not isinstance(given, (dict, list)):
         text = f"{shown(given)}: {text[0].lower()}{text[1:]}"
     return loc, text, False
-
-
-def shown(value: Any, width: int = 60) -> str:
-    """repr of a given value for a one-line message, cut to about `width` characters."""
-    text = repr(value)
-    return text if len(text) <= width else f"{text[:width - 3]}..."
 
 
 def parse(text: str, file: Path | str = "<scenario>", overrides: tuple[Override, ...] = ()) -> tuple[Scenario, Document]:

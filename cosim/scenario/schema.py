@@ -63,6 +63,12 @@ def check_name(name: str) -> str:
     return name
 
 
+def shown(value, width: int = 60) -> str:
+    """repr of a given value for a one-line message, cut to about `width` characters."""
+    text = repr(value)
+    return text if len(text) <= width else f"{text[:width - 3]}..."
+
+
 MAX_STEPS = 10**8
 """Most communication steps a run may take (1e8 steps of 1 ms is 28 h of simulated time)."""
 

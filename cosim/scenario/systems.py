@@ -16,34 +16,63 @@
     outputs: [drive.x, muscle.f]       # default: every output of every component
 
 `cosim run package.ssp` runs an SSP package as it is (its DefaultExperiment, 1 ms steps).
+
+Start values and set events take a value of the FMU variable's type, checked when the system
+is built (`typed_value`): a number for a float variable (or a string with a unit, "48 V",
+converted to the variable's unit), a whole number for an integer, true/false for a Boolean,
+a whole number or an item name for an enumeration, a string for a String, a string of hex
+digits for a Binary. A ramp moves float variables only.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PlainValidator, field_validator, model_validator
 
 from cosim.engine import (
     Adaptive, ConfigurationError, Connection, FmuComponent, GaussSeidel, Iteration, Jacobi, Ramp, SetValue, System,
+    TimeBase, VariableType,
 )
-from cosim.engine.variables import Causality
+from cosim.engine.events import EventSchedule
+from cosim.engine.variables import Causality, Variable, exchanged_value
 from cosim.errors import UserError
 
 from . import ssp
-from .schema import Number, SimulationSettings, _Model, check_name, simulation_errors
+from .quantities import magnitude, pint_unit
+from .schema import Number, SimulationSettings, _Model, check_name, shown, simulation_errors
 
 Reference = Annotated[str, Field(pattern=r"^[^.\s]+\.\S+$", max_length=300)]
 """'component.variable'."""
+
+MAX_TEXT = 100_000
+"""Longest string value (a String, or a Binary's hex digits), characters."""
+
+
+def _value(value):
+    """A start or set value as YAML gives it: a finite number, true/false or a string (of at
+    most MAX_TEXT characters); checked against its variable's type when the system is built."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError("input should be a finite number")
+    if isinstance(value, str) and len(value) > MAX_TEXT:
+        raise ValueError(f"a string of {len(value)} characters, more than {MAX_TEXT}")
+    if not isinstance(value, (bool, int, float, str)):
+        raise ValueError("input should be a number, true/false or a string")
+    return value
+
+
+Value = Annotated[bool | int | float | str, PlainValidator(_value)]
+"""A value of any FMI type, as the YAML writes it (see the module docstring)."""
 
 
 class ComponentSpec(_Model):
     """One FMU of the system."""
 
     fmu: str = Field(max_length=4096, description="The .fmu file (relative to the scenario file)")
-    parameters: dict[str, Number] = Field(default_factory=dict, description="Variable name -> start value")
+    parameters: dict[str, Value] = Field(default_factory=dict, description="Variable name -> start value")
 
 
 class SystemSpec(_Model):
@@ -53,8 +82,8 @@ class SystemSpec(_Model):
     ssp: str | None = Field(None, max_length=4096, description="An SSP package (.ssp, relative to the scenario file)")
     components: dict[str, ComponentSpec] = Field(default_factory=dict, description="Component name -> FMU")
     connections: tuple[tuple[Reference, Reference], ...] = Field((), description="(output, input) pairs")
-    parameters: dict[Reference, Number] = Field(default_factory=dict,
-                                                description="'component.variable' -> start value")
+    parameters: dict[Reference, Value] = Field(default_factory=dict,
+                                               description="'component.variable' -> start value")
 
     @model_validator(mode="after")
     def _something(self) -> SystemSpec:
@@ -69,7 +98,7 @@ class EventSpec(_Model):
 
     variable: Reference
     time: Number | None = Field(None, ge=0, description="s (a set)")
-    value: Number | None = Field(None, description="Held value (a set)")
+    value: Value | None = Field(None, description="Held value (a set), of the variable's type")
     start: Number | None = Field(None, ge=0, description="s (a ramp)")
     end: Number | None = Field(None, description="s (a ramp)")
     to: Number | None = Field(None, description="Final value (a ramp)")
@@ -182,9 +211,24 @@ def absolute(s: SystemScenario, base: Path) -> SystemScenario:
 
 
 def connectors(component) -> list[ssp.Connector]:
-    """A component's inputs, outputs and parameters as SSP connectors."""
-    return [ssp.Connector(v.name, v.causality.value) for v in component.variables.values()
-            if v.causality in (Causality.INPUT, Causality.OUTPUT, Causality.PARAMETER)]
+    """A component's inputs, outputs and parameters as SSP connectors, of SSP's types (FMI 3
+    arrays have no SSP connector: their elements are left out)."""
+    return [ssp.Connector(v.name, v.causality.value, ssp_type(v),
+                          enumeration(component, v) if v.type is VariableType.ENUMERATION else None)
+            for v in component.variables.values()
+            if v.causality in (Causality.INPUT, Causality.OUTPUT, Causality.PARAMETER) and v.element_of is None]
+
+
+def package_values(component) -> dict[str, tuple[str, object]]:
+    """An FMU component's start values as SSP parameter values, "component.variable" ->
+    (SSP type, value): an enumeration's by its item name."""
+    values = {}
+    for name, value in component.start_values.items():
+        variable = component.variables[name]
+        if variable.type is VariableType.ENUMERATION:
+            value = next(item for item, number in enumeration(component, variable).items if number == value)
+        values[f"{component.name}.{name}"] = (ssp_type(variable), value)
+    return values
 
 
 def connection_pairs(system: System) -> list[tuple[str, str]]:
@@ -198,9 +242,84 @@ def export(s: SystemScenario, built: BuiltSystem, path: Path) -> Path:
     """The system of `s` as an SSP package: its FMUs, connectors (every input, output and
     parameter), connections, start values and the run's span as DefaultExperiment."""
     components = {c.name: (built.fmu_files[c.name], connectors(c)) for c in built.system.components}
-    parameters = {f"{c.name}.{k}": v for c in built.system.components for k, v in c.start_values.items()}
+    parameters = {k: v for c in built.system.components for k, v in package_values(c).items()}
     return ssp.write(path, s.name, components, connection_pairs(built.system), parameters,
                      (s.simulation.start_time, s.simulation.stop_time))
+
+
+# -- values of every FMI type ------------------------------------------------------------------
+
+
+def ssp_type(variable: Variable) -> str:
+    """SSP 1.0's type of a variable: Real (Float64, Float32), Integer (every integer width),
+    Boolean, String, Enumeration or Binary."""
+    if variable.type.continuous:
+        return "Real"
+    named = {VariableType.BOOLEAN: "Boolean", VariableType.STRING: "String", VariableType.ENUMERATION: "Enumeration",
+             VariableType.BINARY: "Binary"}
+    return named.get(variable.type, "Integer")
+
+
+def _declared(component: FmuComponent, variable: Variable):
+    """FMPy's description of an FMU variable (of its array, for an element)."""
+    name = variable.element_of or variable.name
+    return next(v for v in component.model.modelVariables if v.name == name)
+
+
+def fmi_type(component: FmuComponent, variable: Variable) -> str:
+    """The FMI type an FMU declares a variable with (Real, Integer, Float32, Int64, ...)."""
+    return _declared(component, variable).type
+
+
+def enumeration(component: FmuComponent, variable: Variable) -> ssp.Enumeration:
+    """The enumeration type of an FMU's Enumeration variable: its name and (item, value)s."""
+    declared = _declared(component, variable).declaredType
+    return ssp.Enumeration(declared.name, tuple((item.name, int(item.value)) for item in declared.items))
+
+
+def typed_value(component: FmuComponent, variable: Variable, value) -> float | int | bool | str | bytes:
+    """`value` (as the YAML or an SSP package gives it) as the engine takes it for the FMU
+    variable (see the module docstring); ValueError saying what the variable needs."""
+    kind = variable.type
+    if kind.continuous:
+        if isinstance(value, str):
+            value = magnitude(value, pint_unit(variable.unit))
+        elif isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError("needs a number (or a string with a unit)")
+        return exchanged_value(variable, value)
+    if kind is VariableType.BOOLEAN:
+        if not isinstance(value, bool):
+            raise ValueError("needs true or false")
+        return value
+    if kind is VariableType.STRING:
+        if not isinstance(value, str):
+            raise ValueError("needs a string")
+        return value
+    if kind is VariableType.BINARY:
+        try:
+            return bytes.fromhex(value)
+        except (TypeError, ValueError):
+            raise ValueError("needs a string of hexadecimal digits, two per byte") from None
+    if kind is VariableType.ENUMERATION and isinstance(value, str):
+        items = dict(enumeration(component, variable).items)
+        if value not in items:
+            listed = ", ".join(f"{name} ({number})" for name, number in items.items())
+            raise ValueError(f"needs one of its items {listed}, or its number")
+        value = items[value]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value).is_integer():
+        raise ValueError("needs a whole number")
+    exchanged_value(variable, int(value))  # within the type's range
+    return int(value)
+
+
+def _typed(component: FmuComponent, name: str, value, path: tuple):
+    """`typed_value` of `component.name`, a mistake as SystemScenarioError at the YAML key `path`."""
+    variable = component.variables[name]
+    try:
+        return typed_value(component, variable, value)
+    except ValueError as error:
+        raise SystemScenarioError(path, f"{shown(value)}: {component.name}.{name} is {fmi_type(component, variable)} "
+                                        f"({variable.causality.value}): {error}") from None
 
 
 # -- the engine system -------------------------------------------------------------------------
@@ -212,7 +331,7 @@ def build_system(s: SystemScenario, base: Path) -> BuiltSystem:
     spec = s.system
     fmus: dict[str, Path] = {}
     connections: list[tuple[str, str]] = []
-    values: dict[str, float] = {}
+    values: dict[str, object] = {}  # "component.variable" -> start value, as given
     origins: dict[str, tuple] = {}  # "component.variable" -> the YAML key path of its start value
     if spec.ssp is not None:
         file = Path(spec.ssp) if Path(spec.ssp).is_absolute() else base / spec.ssp
@@ -232,7 +351,7 @@ def build_system(s: SystemScenario, base: Path) -> BuiltSystem:
     connections += list(spec.connections)
     values.update(spec.parameters)
     origins.update({reference: ("system", "parameters", reference) for reference in spec.parameters})
-    starts: dict[str, dict[str, float]] = {name: {} for name in fmus}
+    starts: dict[str, dict[str, object]] = {name: {} for name in fmus}
     for reference, value in values.items():
         name, _, variable = reference.partition(".")
         if name not in starts:
@@ -241,12 +360,13 @@ def build_system(s: SystemScenario, base: Path) -> BuiltSystem:
     components = []
     for name, path in fmus.items():
         try:
-            known = FmuComponent(path, name).variables
-            unknown = next((v for v in starts[name] if v not in known), None)
+            probe = FmuComponent(path, name)
+            unknown = next((v for v in starts[name] if v not in probe.variables), None)
             if unknown is not None:
                 raise SystemScenarioError(origins[f"{name}.{unknown}"],
                                           f"component '{name}' has no variable '{unknown}'")
-            component = FmuComponent(path, name, starts[name])
+            typed = {v: _typed(probe, v, value, origins[f"{name}.{v}"]) for v, value in starts[name].items()}
+            component = FmuComponent(path, name, typed)
         except ConfigurationError as error:
             raise SystemScenarioError(("system", "components", name), str(error)) from None
         except UserError:
@@ -256,13 +376,7 @@ def build_system(s: SystemScenario, base: Path) -> BuiltSystem:
         system = System(components, [Connection(a, b) for a, b in connections])
     except ConfigurationError as error:
         raise SystemScenarioError(("system", "connections"), str(error)) from None
-    events = []
-    for i, event in enumerate(s.events):
-        try:
-            system.variable(event.variable)
-        except ConfigurationError as error:
-            raise SystemScenarioError(("events", i, "variable"), str(error)) from None
-        events.append(event.engine_event)
+    events = [_event(system, i, event, s.simulation) for i, event in enumerate(s.events)]
     if s.outputs is None:
         outputs = tuple(f"{c.name}.{v.name}" for c in components for v in c.variables.values()
                         if v.causality is Causality.OUTPUT)
@@ -274,6 +388,28 @@ def build_system(s: SystemScenario, base: Path) -> BuiltSystem:
             except ConfigurationError as error:
                 raise SystemScenarioError(("outputs", i), str(error)) from None
     return BuiltSystem(system, events, outputs, fmus)
+
+
+def _event(system: System, i: int, event: EventSpec, sim: SimulationSettings) -> SetValue | Ramp:
+    """The engine event of `events[i]`: its variable an input or changeable parameter of the
+    system, a set's value of its type, a ramp on a float variable; mistakes at its YAML key."""
+    try:
+        component, variable = system.variable(event.variable)
+    except ConfigurationError as error:
+        raise SystemScenarioError(("events", i, "variable"), str(error)) from None
+    if event.value is not None:
+        engine_event = SetValue(event.time, event.variable, _typed(component, variable.name, event.value,
+                                                                   ("events", i, "value")))
+    elif not variable.type.continuous:
+        raise SystemScenarioError(("events", i, "variable"), f"{event.variable} is {fmi_type(component, variable)}: a ramp "
+                                  "moves float variables only (set it with {time, value})")
+    else:
+        engine_event = event.engine_event
+    try:  # the engine's own checks: causality, variability, array elements
+        EventSchedule(system, [engine_event], TimeBase.spanning(sim.start_time, sim.stop_time, sim.step))
+    except ConfigurationError as error:
+        raise SystemScenarioError(("events", i, "variable"), str(error)) from None
+    return engine_event
 
 
 def engine_algorithm(sim: SimulationSettings, one_thread: bool = False, watch: tuple[str, ...] = ()):

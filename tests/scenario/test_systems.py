@@ -112,3 +112,16 @@ def test_a_package_that_is_not_a_zip_is_one_line(tmp_path, capsys):
     assert main(["run", str(tmp_path / "bad.ssp"), "-o", str(tmp_path / "x.csv")]) == 2
     err = capsys.readouterr().err
     assert "not a usable SSP package: not a zip archive" in err and err.count("\n") == 1
+
+
+def test_a_float_value_may_carry_a_unit_converted_to_the_fmus(fmus, tmp_path, capsys):
+    (tmp_path / "plain.yaml").write_text(system_yaml(fmus, EVENTS, parameters="V_max: 48"))
+    (tmp_path / "unit.yaml").write_text(system_yaml(fmus, EVENTS, parameters='V_max: "48000 mV"'))
+    for name in ("plain", "unit"):
+        assert main(["run", str(tmp_path / f"{name}.yaml"), "-o", str(tmp_path / f"{name}.csv"), "-q"]) == 0
+    assert (tmp_path / "unit.csv").read_bytes() == (tmp_path / "plain.csv").read_bytes()
+    (tmp_path / "wrong.yaml").write_text(system_yaml(fmus, EVENTS, parameters='V_max: "48 A"'))
+    assert main(["validate", str(tmp_path / "wrong.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert f"wrong.yaml:4: system.components.drive.parameters.V_max: '48 A': drive.V_max is Real (parameter): " \
+           "in A, not in a unit of V" in err and err.count("\n") == 1, err
