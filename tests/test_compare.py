@@ -1,11 +1,13 @@
 """`cosim compare` against hand-made CSVs whose deviations are known exactly."""
 
+import warnings
+
 import numpy as np
 import pandas as pd
 import pytest
 
 from cosim.cli import main
-from cosim.compare import CompareError, Tolerance, compare, read_results
+from cosim.compare import CompareError, Tolerance, compare, on_grid, read_results
 
 
 def write(path, time, **signals):
@@ -78,3 +80,54 @@ def test_the_band_is_fmpys_validate_signal_without_its_time_widening():
         assert report.passed == (not np.any(np.abs(actual - expected) > rtol * span))
         if interior.any():
             assert report.first_violation <= t[1:-1][interior][0]
+
+
+INF = np.inf
+
+
+def non_finite_reference(tmp_path):
+    """A ramp 0..1 with a NaN, a +inf and a -inf sample (a quantity undefined or unbounded there)."""
+    t = np.linspace(0.0, 1.0, 11)
+    x = t.copy()
+    x[[3, 5, 7]] = [np.nan, INF, -INF]
+    return write(tmp_path / "ref.csv", t, **{"s.x": x})
+
+
+def test_non_finite_samples_pass_where_they_match_and_the_band_comes_from_the_finite_ones(tmp_path, capsys):
+    reference = non_finite_reference(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy RuntimeWarning on the way
+        assert main(["compare", str(reference), str(reference)]) == 0
+        report = compare(read_results(reference), read_results(reference))[0]
+    assert report.passed and report.band == pytest.approx(1e-9 + 1e-4 * 1.0)  # range of the finite samples: 1
+    assert capsys.readouterr().out.strip() == "1 of 1 signals within tolerance"
+    frame = read_results(reference)
+    frame.loc[9, "s.x"] += 2e-4  # 2e-4 of the range: outside the band (before: the band was infinite)
+    report = compare(frame, read_results(reference))[0]
+    assert not report.passed and report.first_violation == pytest.approx(0.9)
+    assert report.max_deviation == pytest.approx(2e-4) and report.non_finite is None
+
+
+@pytest.mark.parametrize("row, value, shown", [(3, 0.3, "0.3 where the reference has nan at t = 0.3 s"),
+                                               (5, -INF, "-inf where the reference has inf at t = 0.5 s"),
+                                               (5, np.nan, "nan where the reference has inf at t = 0.5 s"),
+                                               (2, INF, "inf where the reference has 0.2 at t = 0.2 s")])
+def test_a_non_finite_sample_that_differs_fails_and_is_reported(tmp_path, capsys, row, value, shown):
+    reference = non_finite_reference(tmp_path)
+    frame = read_results(reference)
+    frame.loc[row, "s.x"] = value
+    frame.to_csv(tmp_path / "res.csv", index=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["compare", str(tmp_path / "res.csv"), str(reference)]) == 1
+    out = capsys.readouterr().out
+    assert f"FAIL s.x: {shown} (1 non-finite sample(s) differ); max deviation of the finite ones 0" in out, out
+
+
+def test_non_finite_samples_on_another_grid():
+    """A reference time on a result sample takes it; between two finite samples the line;
+    between the same infinities that infinity; between a finite and a non-finite one NaN."""
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
+    values = np.array([0.0, 2.0, INF, INF, np.nan])
+    got = on_grid(np.array([0.5, 1.0, 1.5, 2.0, 2.5, 3.5, 4.0]), t, values)
+    np.testing.assert_array_equal(got, [1.0, 2.0, np.nan, INF, INF, np.nan, np.nan])
