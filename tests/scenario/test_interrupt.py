@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from tests.conftest import ROOT
+from tests.processes import popen
 
 SIGNALS = [  # (signal, exit code, what stderr says, the exception the CSV and the sidecar name)
     (signal.SIGINT, 130, "interrupted", "KeyboardInterrupt"),
@@ -21,8 +22,8 @@ SIGNALS = [  # (signal, exit code, what stderr says, the exception the CSV and t
 @pytest.mark.parametrize("signum,code,said,cause", SIGNALS, ids=["SIGINT", "SIGTERM"])
 def test_stopped_run_keeps_partial_results(tmp_path, signum, code, said, cause):
     csv = tmp_path / "walk.csv"
-    process = subprocess.Popen([sys.executable, "-m", "cosim", "run", str(ROOT / "scenarios" / "walking_push.yaml"),
-                                "-o", str(csv), "-q"], stderr=subprocess.PIPE, text=True)
+    process = popen([sys.executable, "-m", "cosim", "run", str(ROOT / "scenarios" / "walking_push.yaml"),
+                     "-o", str(csv), "-q"], stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while sum(p.stat().st_size for p in tmp_path.glob(".walk.csv.*.csv.tmp")) < 50_000 and time.monotonic() < deadline:
         time.sleep(0.05)  # until the run has written some rows (into its temporary file)

@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from cosim.scenario.run import sidecar_path
+from tests.processes import popen
 
 SWEEP = "base: ../base.yaml\naxes:\n  muscle.K: {start: 20000, stop: 40000, num: 12}\n"
 
@@ -19,8 +20,8 @@ SWEEP = "base: ../base.yaml\naxes:\n  muscle.K: {start: 20000, stop: 40000, num:
 def test_ctrl_c_stops_a_sweep_promptly_and_quietly_with_its_summary(write_sweep, tmp_path):
     out = tmp_path / "out"
     # A terminal's Ctrl-C reaches the whole process group: the CLI and Dask's worker processes.
-    process = subprocess.Popen([sys.executable, "-m", "cosim", "sweep", str(write_sweep(SWEEP)), "-o", str(out), "-q"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    process = popen([sys.executable, "-m", "cosim", "sweep", str(write_sweep(SWEEP)), "-o", str(out), "-q"],
+                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 120
     while not list((out / "runs").glob("*.csv.json")) and time.monotonic() < deadline:
         time.sleep(0.05)  # until a first run has completed
