@@ -18,7 +18,7 @@ from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
-from cosim.engine import System
+from cosim.engine import SetValue, System
 from cosim.engine.events import EventSchedule
 from cosim.engine.timebase import TimeBase
 from cosim.engine.variables import Causality
@@ -63,8 +63,13 @@ class CosimLeg(Fmi2Slave):
         self._time_base = TimeBase.spanning(start_time, sim.stop_time if stop_time is None else stop_time, sim.step)
 
     def enter_initialization_mode(self) -> None:
-        self.leg.setup(self._time_base.start, self._time_base.stop)
-        self._events = EventSchedule(System([self.leg], []), push_events(self.scenario), self._time_base)
+        """Set up the leg and the pushes that start within the master's run (it may end the
+        run before the scenario does: the later pushes never come)."""
+        grid = self._time_base
+        self.leg.setup(grid.start, grid.stop)
+        pushes = [e for e in push_events(self.scenario)
+                  if grid.first_tick_at(e.time if isinstance(e, SetValue) else e.start_time) < grid.count]
+        self._events = EventSchedule(System([self.leg], []), pushes, grid)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """One step; the time and step are taken on the scenario's grid (start + k * step, as

@@ -15,11 +15,12 @@ OUTPUTS = ["leg.hip_x", "leg.hip_z", "leg.q_hip", "leg.q_knee", "leg.q_ankle", "
            "drive_e2.i", "drive_e5.x"]
 
 
-def scenario(tmp_path, extra=""):
-    """stance_push over 0.5 s (the push at 0.3 s), recording OUTPUTS."""
+def scenario(tmp_path, extra="", motor=""):
+    """stance_push over 0.5 s (the push at 0.3 s), recording OUTPUTS; `motor`: more drive
+    parameter lines."""
     text = (SCENARIOS / "stance_push.yaml").read_text().replace("stop_time: 1.0", f"stop_time: 0.5{extra}")
     path = tmp_path / "stance_push.yaml"
-    path.write_text(text + f"outputs: [{', '.join(OUTPUTS)}]\n")
+    path.write_text(text.replace("motor:\n", f"motor:\n{motor}") + f"outputs: [{', '.join(OUTPUTS)}]\n")
     return path
 
 
@@ -40,24 +41,41 @@ def test_cosim_runs_the_exported_package_bit_for_bit_as_the_scenario(tmp_path):
     assert main(["run", str(tmp_path / "package.yaml"), "-o", str(tmp_path / "package.csv"), "-q"]) == 0
     assert pd.read_csv(tmp_path / "scenario.csv")["muscle_e2.f"].max() > 100  # the push was felt
     assert (tmp_path / "package.csv").read_bytes() == (tmp_path / "scenario.csv").read_bytes()
+    # a master may end the run before the scenario's pushes: the leg FMU leaves them out
+    (tmp_path / "short.yaml").write_text((tmp_path / "package.yaml").read_text().replace("stop_time: 0.5", "stop_time: 0.2"))
+    assert main(["run", str(tmp_path / "short.yaml"), "-o", str(tmp_path / "short.csv"), "-q"]) == 0
+    full = (tmp_path / "scenario.csv").read_text().splitlines()
+    assert (tmp_path / "short.csv").read_text().splitlines() == full[:202]  # header, t = 0 .. 0.2 s
     leg_fmu = ssp.unpacked(package) / "resources" / "CosimLeg.fmu"
     assert validate_fmu(str(leg_fmu)) == []
 
 
+TIGHT = "  solver.rtol: 1e-8\n  solver.atol: 1e-8\n"
+"""The drives' solver tolerances (default 1e-5), set through the scenario: the package carries them."""
+
+
 @pytest.mark.slow
-def test_libcosim_runs_the_exported_package_as_cosim_with_held_inputs(tmp_path):
-    """Within 1e-7 of each signal's range (measured: the hip 7e-10, the joint angles up to
-    1.3e-9, muscle forces and drive currents up to 3e-8). The two agree bit for bit over the
-    first 8 ms; then libcosim's communication points, counted in nanoseconds (k * 1e6 / 1e9 s,
-    one ulp from cosim's k * 0.001 s), make the FMUs' substeps differ in the last bit, and the
-    push and the saturating drives amplify that."""
+@pytest.mark.parametrize("motor, bound", [("", 3e-8), (TIGHT, 1e-9)], ids=["default-tolerance", "tolerance-1e-8"])
+def test_libcosim_runs_the_exported_package_as_cosim_with_held_inputs(tmp_path, motor, bound):
+    """Every recorded signal within `bound` of its range: 1e-9 with the drives' solver at
+    rtol = atol = 1e-8 (measured: the hip 7e-12, joint angles up to 1.2e-11, muscle forces
+    2.6e-11, the drive current 2.4e-10), 3e-8 at the drives' default 1e-5 (measured: 7e-10,
+    1.5e-9, 1.2e-9, 2.6e-8). The masters' first difference is in the last bit of the muscle
+    forces at initialisation (the Muscle FMU solves its initial equations iteratively from
+    its last solution, and the masters make it solve them a different number of times); from the
+    8th step on libcosim's steps t_(k+1) - t_k of its nanosecond grid k * 1e6 / 1e9 s are an
+    ulp off 1 ms. The drives' error control turns last-bit differences into differences of
+    the order of their tolerance (README, "A leg scenario as an SSP package")."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.WARNING)
-    path = scenario(tmp_path, "\n  extrapolation: 0")
+    path = scenario(tmp_path, "\n  extrapolation: 0", motor)
     package = export(path, tmp_path)
+    if motor:  # the package carries the drives' tolerances
+        values = ssp.read(package).parameters
+        assert values["drive_e2.solver.rtol"] == values["drive_e5.solver.atol"] == 1e-8
     assert main(["run", str(path), "-o", str(tmp_path / "cosim.csv"), "-q"]) == 0
     ours = pd.read_csv(tmp_path / "cosim.csv", comment="#")
     execution = CosimExecution.from_ssp_file(str(package), step_size=1_000_000)
@@ -71,7 +89,8 @@ def test_libcosim_runs_the_exported_package_as_cosim_with_held_inputs(tmp_path):
         rows.append([observer.last_real_values(index[c], [refs[c][v]])[0]
                      for c, v in (name.split(".", 1) for name in OUTPUTS)])
     theirs = np.array(rows)
+    assert theirs.shape == (500, len(OUTPUTS))
     for j, name in enumerate(OUTPUTS):
         reference = ours[name].to_numpy()[1:]
         error = np.max(np.abs(theirs[:, j] - reference)) / np.ptp(reference)
-        assert error <= 1e-7, (name, error)
+        assert error <= bound, (name, error)
