@@ -17,34 +17,37 @@ from cosim.sweep import execute, load
 from cosim.sweep.config import run_files, run_id
 from cosim.toolchain.builder import build_fmu
 
-DECAY = """model Decay
+SPRING = """model Spring
   Real x(start = 1, fixed = true);
+  Real v(start = 0, fixed = true);
 equation
-  der(x) = -50 * x;
+  der(x) = v;
+  der(v) = -400 * x;
   annotation(experiment(StopTime = 0.1, Tolerance = {tolerance}));
-end Decay;
+end Spring;
 """
-SYSTEM = ("name: decay\nsystem:\n  components:\n    decay: {{fmu: {fmu}}}\n"
-          "simulation: {{step: 0.02, stop_time: 0.1}}\noutputs: [decay.x]\n")
-SWEEP = "base: system.yaml\naxes:\n  simulation.step: [0.02, 0.05]\nmetrics: [final:decay.x]\n"
+"""x = cos(20 t)."""
+SYSTEM = ("name: spring\nsystem:\n  components:\n    spring: {{fmu: {fmu}}}\n"
+          "simulation: {{step: 0.02, stop_time: 0.1}}\noutputs: [spring.x]\n")
+SWEEP = "base: system.yaml\naxes:\n  simulation.step: [0.02, 0.05]\nmetrics: [final:spring.x]\n"
 
 
-def build_decay(folder: Path, tolerance: str) -> Path:
-    (folder / "Decay.mo").write_text(DECAY.format(tolerance=tolerance))
-    return build_fmu(folder / "Decay.mo", folder / "fmus", 2)
+def build_spring(folder: Path, tolerance: str) -> Path:
+    (folder / "Spring.mo").write_text(SPRING.format(tolerance=tolerance))
+    return build_fmu(folder / "Spring.mo", folder / "fmus", 2)
 
 
 def test_a_rebuilt_fmu_makes_its_runs_new_and_an_unchanged_one_reuses_them(tmp_path):
-    fmu = build_decay(tmp_path, "1e-3")
+    fmu = build_spring(tmp_path, "1e-3")
     (tmp_path / "system.yaml").write_text(SYSTEM.format(fmu=fmu))
     (tmp_path / "sweep.yaml").write_text(SWEEP)
     first = execute(load(tmp_path / "sweep.yaml", tmp_path / "out"), progress=False, serial=True)
     assert (first.ran, first.reused) == (2, 0) and first.ok
     again = execute(load(tmp_path / "sweep.yaml", tmp_path / "out"), progress=False, serial=True)
     assert (again.ran, again.reused) == (0, 2)
-    loose = {row["simulation.step"]: row["final:decay.x"] for _, row in first.table.iterrows()}
+    loose = {row["simulation.step"]: row["final:spring.x"] for _, row in first.table.iterrows()}
 
-    assert build_decay(tmp_path, "1e-9") == fmu  # the same file, other bytes
+    assert build_spring(tmp_path, "1e-9") == fmu  # the same file, other bytes
     rebuilt = execute(load(tmp_path / "sweep.yaml", tmp_path / "out"), progress=False, serial=True)
     assert (rebuilt.ran, rebuilt.reused) == (2, 0) and rebuilt.ok
     assert set(rebuilt.table["run"]).isdisjoint(first.table["run"])
@@ -54,8 +57,8 @@ def test_a_rebuilt_fmu_makes_its_runs_new_and_an_unchanged_one_reuses_them(tmp_p
         assert main(["run", str(tmp_path / "direct.yaml"), "-o", str(tmp_path / "direct.csv"), "-q"]) == 0
         pd.testing.assert_frame_equal(pd.read_csv(row["csv"], comment="#"),
                                       pd.read_csv(tmp_path / "direct.csv", comment="#"), check_exact=True)
-        exact = math.exp(-50 * 0.1)
-        assert abs(row["final:decay.x"] - exact) < 1e-7 < abs(loose[step] - exact)  # the tighter solver's
+        exact = math.cos(20 * 0.1)
+        assert abs(row["final:spring.x"] - exact) < 1e-7 < abs(loose[step] - exact)  # the tighter solver's
 
 
 def test_a_run_an_fmu_terminated_counts_as_done(test_fmus, tmp_path):
@@ -93,7 +96,7 @@ def test_the_sources_hash_follows_every_source_file_of_its_scope(tmp_path):
 
 
 def test_a_run_id_changes_with_the_code_and_the_files(tmp_path):
-    fmu = build_decay(tmp_path, "1e-3")
+    fmu = build_spring(tmp_path, "1e-3")
     (tmp_path / "system.yaml").write_text(SYSTEM.format(fmu=fmu))
     (tmp_path / "sweep.yaml").write_text(SWEEP)
     run = load(tmp_path / "sweep.yaml", tmp_path / "out").runs[0]
