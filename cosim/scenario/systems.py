@@ -115,12 +115,6 @@ class EventSpec(_Model):
         raise ValueError("an event is either {variable, time, value} (a set) or {variable, start, end, to[, from]} "
                          "(a ramp)")
 
-    @property
-    def engine_event(self) -> SetValue | Ramp:
-        if self.time is not None:
-            return SetValue(self.time, self.variable, self.value)
-        return Ramp(self.start, self.end, self.variable, self.to, self.from_)
-
 
 class SystemScenario(_Model):
     """A co-simulation of any FMUs (see the module docstring)."""
@@ -404,7 +398,7 @@ def _event(system: System, i: int, event: EventSpec, sim: SimulationSettings) ->
         raise SystemScenarioError(("events", i, "variable"), f"{event.variable} is {fmi_type(component, variable)}: a ramp "
                                   "moves float variables only (set it with {time, value})")
     else:
-        engine_event = event.engine_event
+        engine_event = Ramp(event.start, event.end, event.variable, event.to, event.from_)
     try:  # the engine's own checks: causality, variability, array elements
         EventSchedule(system, [engine_event], TimeBase.spanning(sim.start_time, sim.stop_time, sim.step))
     except ConfigurationError as error:
