@@ -37,7 +37,7 @@ def fmu_dirs(tmp_path_factory) -> dict[int, Path]:
 @pytest.fixture(scope="session")
 def test_fmus(tmp_path_factory) -> dict[int, Path]:
     """FMI version -> folder with the engine's test FMUs (tests/engine/fmus): typed.fmu (every
-    variable type), timed.fmu, ball.fmu and stopper.fmu."""
+    variable type), timed.fmu, ball.fmu, fatal.fmu and stopper.fmu."""
     out = tmp_path_factory.mktemp("test-fmus")
     for version in (2, 3):
         for model in MODELS:

@@ -46,7 +46,7 @@ from .errors import ComponentError, ConfigurationError, FmuFileError, Terminatio
 from .variables import Causality, Variability, Variable, VariableType, exchanged_value
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-_WARNING, _DISCARD = 1, 2
+_WARNING, _DISCARD, _FATAL = 1, 2, 4
 _CAUSALITIES = {
     "input": Causality.INPUT,
     "output": Causality.OUTPUT,
@@ -600,6 +600,7 @@ class FmuComponent:
     def setup(self, start_time: float, stop_time: float) -> None:
         self._clock.value = start_time
         self.log.clear()
+        self._dead = False  # an FMI call returned Fatal: the standard allows no further call
         options = dict(guid=self.model.guid, modelIdentifier=self.model.coSimulation.modelIdentifier,
                        instanceName=self.name)
         slave_class = fmi2.FMU2Slave if self._major == "2" else fmi3.FMU3Slave
@@ -625,9 +626,10 @@ class FmuComponent:
                 self._apply_start_values()
                 self._fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
         except BaseException as error:
+            failure = self._error(error) if isinstance(error, FMICallException) else None  # notes a Fatal
             self._abandon_setup()
-            if isinstance(error, FMICallException):
-                raise self._error(error) from None
+            if failure is not None:
+                raise failure from None
             if isinstance(error, ComponentError) or not isinstance(error, Exception):
                 raise
             raise ComponentError(self.name, "instantiate", str(error), start_time,
@@ -639,10 +641,11 @@ class FmuComponent:
         fmu, self._fmu = self._fmu, None
         self._unbind()
         if fmu is not None:
-            if getattr(fmu, "component", None):
+            instantiated = bool(getattr(fmu, "component", None))
+            if instantiated and not self._dead:
                 fmu.freeInstance()
-            elif self._shared is not None:
-                fmu.freeLibrary()  # the reference taken for this instance
+            elif instantiated or self._shared is not None:
+                fmu.freeLibrary()  # the reference taken for this instance (a dead one is not freed)
         self._release_shared()
 
     def _release_shared(self) -> None:
@@ -745,10 +748,17 @@ class FmuComponent:
         return self._failure(functions[call], status)
 
     def terminate(self) -> None:
-        """Terminate and free the instance (even if terminating fails), remove the extraction."""
+        """Terminate and free the instance (even if terminating fails; neither after a Fatal
+        status, when the standard allows no call of the FMU), remove the extraction."""
         if self._fmu is None:
             return
         fmu, self._fmu = self._fmu, None
+        if self._dead:
+            self._states.clear()
+            self._unbind()
+            fmu.freeLibrary()
+            self._release_shared()
+            return
         try:
             for state in self._states:
                 status = self._free_state(self._instance, byref(state))
@@ -837,6 +847,8 @@ class FmuComponent:
         return fail
 
     def _failure(self, function: str, status: int) -> ComponentError:
+        if status == _FATAL:
+            self._dead = True
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
         return ComponentError(self.name, function, f"status {label}", self._clock.value,
                               tuple(self.log))

@@ -4,6 +4,7 @@ from outside the FMU; a failed set-up names its cause, leaves the working direct
 temporary folder behind. The FMUs are the project's own (session build) and variants of them."""
 
 import subprocess
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -145,3 +146,18 @@ def test_an_fmu_without_a_binary_for_this_platform_is_named(fmu_dirs, tmp_path, 
     assert main(["validate", str(scenario)]) == 2
     err = _one_line_error(capsys, "validate")
     assert f"{scenario}:3: fmus.muscle: {fmu}: no binary for this platform (binaries/linux64/Muscle.so)" in err
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_an_fmu_that_fails_fatally_is_not_called_again(test_fmus, tmp_path, version):
+    """After a Fatal status the standard allows no call of the FMU; the test FMU aborts the
+    process if it is terminated or freed after one, so the run must end with its one line."""
+    scenario = tmp_path / "fatal.yaml"
+    scenario.write_text(f"name: fatal\nsystem:\n  components:\n    broken: {{fmu: {test_fmus[version] / 'fatal.fmu'}}}\n"
+                        "simulation: {step: 0.001, stop_time: 0.01}\n")
+    run = subprocess.run([sys.executable, "-m", "cosim", "run", str(scenario), "-o", str(tmp_path / "out.csv")],
+                         capture_output=True, text=True, cwd=tmp_path)
+    lines = run.stderr.strip().splitlines()
+    assert run.returncode == 1, run.stderr
+    assert len(lines) == 1 and "broken" in lines[0] and "EnterInitializationMode" in lines[0] and "Fatal" in lines[0]
+    assert "the model's memory is corrupted" in lines[0]

@@ -73,6 +73,7 @@ MODELS: dict[str, tuple[tuple[Var, ...], dict[str, str]]] = {
         Var("bounces", "Int32", "output", 0), Var("g", "Float64", "parameter", 9.81),
         Var("e", "Float64", "parameter", 0.8),
     ), {}),
+    "fatal": ((Var("y", "Float64", "output"),), {}),
     "stopper": ((
         Var("y", "Float64", "output"), Var("steps", "Int32", "output"),
         Var("t_stop", "Float64", "parameter", 0.25),

@@ -42,9 +42,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     M->time = start;
     return fmi2OK;
 }
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return (fmi2Status)framework_initialize(M); }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
-fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { framework_check_alive(M); return fmi2OK; }
 
 #define ACCESS(Name, ctype, type, type2, c_type, set, constness) \
 fmi2Status fmi2##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, constness ctype value[]) { \

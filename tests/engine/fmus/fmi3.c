@@ -33,10 +33,10 @@ void fmi3FreeInstance(fmi3Instance instance) { if (instance) framework_free(M); 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
         fmi3Float64 tolerance, fmi3Float64 start, fmi3Boolean stopDefined, fmi3Float64 stop) {
     M->time = start;
-    return fmi3OK;
+    return (fmi3Status)framework_initialize(M);
 }
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) { return fmi3OK; }
-fmi3Status fmi3Terminate(fmi3Instance instance) { return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance instance) { framework_check_alive(M); return fmi3OK; }
 
 #define ACCESS(Name, type, type2) \
 fmi3Status fmi3Get##Name(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \

@@ -31,8 +31,19 @@ Instance *framework_new(const char *name, const char *resource_folder) {
 }
 
 void framework_free(Instance *m) {
+    framework_check_alive(m);
     for (int k = 0; k < NSLOTS; k++) free(m->v[k].s);
     free(m);
+}
+
+int framework_initialize(Instance *m) {
+    int status = m->initialize ? m->initialize(m) : OK;
+    if (status == FATAL) m->fatal = 1;
+    return status;
+}
+
+void framework_check_alive(const Instance *m) {
+    if (m->fatal) abort();
 }
 
 static const VarInfo *find(Instance *m, unsigned vr, int type, int type2) {
