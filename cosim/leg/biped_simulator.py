@@ -105,6 +105,16 @@ class BipedSimulator:
         self.time += h
         return self.observation
 
+    def derivative(self, y, tau, external_force=(0.0, 0.0)) -> np.ndarray:
+        """dy/dt = (qd, qdd) (18) at the state y (layout of `y`) under joint torques tau (6,
+        N m) and the hip force (N, world): the continuous dynamics that `step` integrates,
+        contact and end stops included (for integrating the plant within a larger ODE). The
+        simulator's own state is left as it is."""
+        out = np.empty(2 * N_DOF)
+        _derivative(self.params.packed, np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(tau, dtype=float),
+                    float(external_force[0]), float(external_force[1]), self._work, self._pivot, out)
+        return out
+
     def observe(self) -> np.ndarray:
         """Recompute `observation` at the current state and return it."""
         _observe_state(self.params.packed, self.y, self._work, self._pivot, self.observation)
@@ -364,6 +374,12 @@ def _advance(p, y, tau, fx, fz, h, substeps, method, w) -> None:
             _acceleration(p, y0 + dt * k3, tau, fx, fz, w, k4)
             for i in range(n):
                 y[i] = y0[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@kernel
+def _derivative(p, y, tau, fx, fz, work, pivot, out) -> None:
+    """`_acceleration` with the workspace given as its buffer (the entry point from Python)."""
+    _acceleration(p, y, tau, fx, fz, _views(work, pivot), out)
 
 
 @kernel
