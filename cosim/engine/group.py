@@ -111,23 +111,24 @@ def _replace_atomically(directory: Path, target: Path, write) -> None:
             os.remove(scratch)
 
 
-def build(compiler: str, directory: Path) -> Path:
-    """The compiled library in ``directory``, compiled with ``compiler`` unless a verified
-    build of this source, these flags and this compiler is there."""
+def build(compiler: str, directory: Path, source: Path = SOURCE, flags: tuple[str, ...] = FLAGS) -> Path:
+    """The library of the C file ``source`` in ``directory``, compiled with ``compiler`` unless
+    a verified build of this source, these flags and this compiler is there (default: the
+    native stepper)."""
     identity = compilers.identity(compiler)
     if identity is None:
         raise CosimError(f"no C compiler '{compiler}' (set CC)")
-    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()
+    digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()
                             + identity.encode()).hexdigest()[:16]
-    library = directory / f"group-{digest}.so"
+    library = directory / f"{source.stem}-{digest}.so"
     if _verified(library):
         return library
     directory.mkdir(parents=True, exist_ok=True)
-    _log.info("compiling the native stepper (first run only) into %s", directory)
+    _log.info("compiling %s (first run only) into %s", source.name, directory)
     started = time.perf_counter()
 
     def compile_into(scratch: str) -> None:
-        result = subprocess.run([compiler, *FLAGS, str(SOURCE), "-o", scratch],
+        result = subprocess.run([compiler, *flags, str(source), "-o", scratch],
                                 capture_output=True, text=True)
         if result.returncode != 0:
             raise CosimError(f"{compiler} failed: {result.stderr.strip()}")
@@ -135,7 +136,7 @@ def build(compiler: str, directory: Path) -> Path:
                             lambda record: Path(record).write_text(_sha256(Path(scratch)) + "\n"))
 
     _replace_atomically(directory, library, compile_into)
-    _log.info("compiled the native stepper in %.1f s", time.perf_counter() - started)
+    _log.info("compiled %s in %.1f s", source.name, time.perf_counter() - started)
     return library
 
 
