@@ -231,11 +231,13 @@ def _convergence(args: argparse.Namespace) -> int:
     except ValueError:
         raise UserError(f"--steps takes comma-separated numbers, got {args.steps!r}") from None
     runs = convergence_runs(args.algorithms, scenario.simulation.extrapolation)
+    if args.rtol is not None and not args.rtol > 0:
+        raise convergence.ConvergenceError(f"--rtol: {args.rtol:g} is not a positive tolerance")
     try:
         tolerances = [float(t) for t in args.tolerances.split(",")] if args.tolerances else []
     except ValueError:
         raise UserError(f"--tolerances takes comma-separated numbers, got {args.tolerances!r}") from None
-    table, reference = convergence.study(scenario, steps, runs, tolerances, signals=signals)
+    table, reference = convergence.study(scenario, steps, runs, tolerances, rtol=args.rtol, signals=signals)
     args.output.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.output / "convergence.csv", index=False)
     reference.table.to_csv(args.output / reference.file_name, index=False)
@@ -469,6 +471,8 @@ def _parser() -> argparse.ArgumentParser:
                              help="also run error-controlled variable steps at these relative tolerances, comma-separated")
     convergence.add_argument("--signals", default=None, metavar="A.X,B.Y",
                              help="system scenario: the signals whose error is measured (default: every connected output)")
+    convergence.add_argument("--rtol", type=float, default=None,
+                             help="the monolithic reference's relative tolerance (default 1e-10 stance, 1e-5 walking)")
     convergence.add_argument("-o", "--output", type=_output_path, default=Path("out/convergence"), help="folder for the table and plot")
     _scenario_overrides(convergence)
     convergence.set_defaults(handler=_convergence)

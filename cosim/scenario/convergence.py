@@ -20,6 +20,7 @@ Writes a table (CSV, its ``reference`` column says which reference) and a log-lo
 from __future__ import annotations
 
 import math
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +37,8 @@ from .schema import AdaptiveSettings, Scenario
 from .systems import engine_algorithm
 
 ALGORITHMS = ("jacobi", "gauss_seidel")
+ANGLE = re.compile(r"leg\.(\w+_)?q_(hip|knee|ankle)|leg\.pitch")
+"""The angle signals (rad): joint angles (the biped's per side) and the trunk's pitch."""
 REFERENCE_DIVISOR = 16
 """A system scenario's reference step: the smallest requested step / 16."""
 
@@ -75,19 +78,21 @@ def cosimulate(scenario, signals: list[str], every: int = 1) -> tuple[pd.DataFra
 
 
 def errors(result: pd.DataFrame, reference: pd.DataFrame) -> dict[str, float]:
-    """Largest deviations at the reference's times: hip position (m), joint angles (rad), forces (N)."""
+    """Largest deviations at the reference's times: hip position (m), angles (`ANGLE`, rad),
+    muscle forces (N)."""
     merged = reference.merge(result, on="time", suffixes=("_ref", ""))
     if len(merged) != len(reference):
         raise ValueError(f"the result has {len(merged)} of the reference's {len(reference)} times")
     hip = np.hypot(merged["leg.hip_x"] - merged["leg.hip_x_ref"], merged["leg.hip_z"] - merged["leg.hip_z_ref"])
     common = [c for c in reference.columns if c in result.columns and c != "time"]
+    angles = [c for c in common if ANGLE.fullmatch(c)]
 
     def largest(columns: list[str]) -> float:
         return float(max((np.abs(merged[c] - merged[c + "_ref"]).max() for c in columns), default=math.nan))
 
     return {
         "hip_error_m": float(hip.max()),
-        "angle_error_rad": largest([c for c in common if c.startswith("leg.q_")]),
+        "angle_error_rad": largest(angles),
         "force_error_N": largest([c for c in common if c.endswith(".f")]),
     }
 
@@ -115,14 +120,14 @@ class LegReference:
 
     measure, label, file_name = "hip_error_m", "max hip position error vs monolithic [m]", "monolithic.csv"
 
-    def __init__(self, scenario: Scenario, coarse: float, rtol: float) -> None:
+    def __init__(self, scenario: Scenario, coarse: float, rtol: float | None) -> None:
         self.scenario, self.rtol = scenario, rtol
         self.table = self._solve(monolithic.grid(scenario, coarse))
         self.signals = [c for c in self.table.columns if c != "time"]
-        self.description = f"monolithic, scipy Radau rtol {rtol:g}"
+        self.description = f"monolithic, scipy Radau rtol {self.table.attrs['rtol']:g}"
 
     def _solve(self, times: np.ndarray) -> pd.DataFrame:
-        return monolithic.simulate(self.scenario, times, rtol=self.rtol, atol=self.rtol * 1e-2)
+        return monolithic.simulate(self.scenario, times, rtol=self.rtol)
 
     def errors(self, result: pd.DataFrame, own_times: bool = False) -> dict:
         """`errors` against the reference, or (own_times) a monolithic solve at the result's times."""
@@ -180,9 +185,9 @@ def _fixed_steps_for(error: float, fixed: pd.DataFrame, measure: str) -> float:
 
 
 def study(scenario, steps: list[float], runs: list[tuple[str, int]], tolerances: list[float] = (),
-          rtol: float = 1e-10, signals: list[str] | None = None) -> tuple[pd.DataFrame, LegReference | SystemReference]:
+          rtol: float | None = None, signals: list[str] | None = None) -> tuple[pd.DataFrame, LegReference | SystemReference]:
     """(table with one row per algorithm and step, and per adaptive tolerance; the reference:
-    a leg scenario's monolithic solution, tolerance `rtol`, on the grid of the largest step, or
+    a leg scenario's monolithic solution, tolerance `rtol` (None: the system's default), on the grid of the largest step, or
     a system scenario's co-simulation at the smallest step / REFERENCE_DIVISOR, recording
     `signals`). Adaptive runs use the smallest step as their time base and are compared with
     the reference at their own accepted times."""
