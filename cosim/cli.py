@@ -439,14 +439,16 @@ def _parser() -> argparse.ArgumentParser:
                                                "cosim run scenarios/stance_push.yaml --set muscle.K=3000 --set motor.V_max=24 "
                                                "-o out/paper.csv",
                                                "cosim run scenarios/walking_push.yaml --format parquet   # out/walking_push.parquet",
-                                               "cosim run scenarios/stance.yaml --monolithic --stop-time 0.2"))
+                                               "cosim run scenarios/stance.yaml --monolithic --stop-time 0.2",
+                                               "cosim run scenarios/walking.yaml --monolithic --stop-time 0.55"))
     run.add_argument("scenario", type=Path, help="scenario YAML file")
     run.add_argument("-o", "--output", type=_output_path, default=None,
                      help="results file, .csv or .parquet (default: out/<scenario name>.csv)")
     run.add_argument("--format", choices=("csv", "parquet"), default=None,
                      help="results format (default: from -o's suffix, else csv; parquet needs pyarrow)")
     run.add_argument("--monolithic", action="store_true",
-                     help="integrate the whole coupled system as one stiff ODE instead (stance leg only)")
+                     help="integrate the whole coupled system as one stiff ODE instead (stance leg or "
+                          "biped; the biped's takes about 20 s per 0.1 s)")
     run.add_argument("--one-thread", action="store_true",
                      help="step the FMUs on the calling thread only (no worker thread: for a machine whose "
                           "other cores are busy; the results are bit-identical)")
@@ -461,8 +463,10 @@ def _parser() -> argparse.ArgumentParser:
         "convergence", help="co-simulation error against a reference (a leg: the monolithic solution; a system: "
                        "a 16x finer step), per step and algorithm",
         epilog=_examples("cosim convergence scenarios/stance_push.yaml --stop-time 0.5",
+                         "cosim convergence scenarios/walking.yaml --stop-time 0.55 --steps 0.002,0.001,0.0005 "
+                         "--algorithms jacobi:0,jacobi:1,gauss_seidel:1",
                          "cosim convergence scenarios/stance.yaml --algorithms jacobi:0,jacobi:1 --tolerances 1e-3"))
-    convergence.add_argument("scenario", type=Path, help="scenario YAML file (stance leg, or a system scenario / .ssp)")
+    convergence.add_argument("scenario", type=Path, help="scenario YAML file (a leg scenario, or a system scenario / .ssp)")
     convergence.add_argument("--steps", default="0.004,0.002,0.001,0.0005", help="communication steps in s, comma-separated")
     convergence.add_argument("--algorithms", default="jacobi,gauss_seidel",
                              help="comma-separated ALGORITHM[:EXTRAPOLATION], e.g. jacobi:0,jacobi:2,gauss_seidel "
@@ -472,7 +476,7 @@ def _parser() -> argparse.ArgumentParser:
     convergence.add_argument("--signals", default=None, metavar="A.X,B.Y",
                              help="system scenario: the signals whose error is measured (default: every connected output)")
     convergence.add_argument("--rtol", type=float, default=None,
-                             help="the monolithic reference's relative tolerance (default 1e-10 stance, 1e-5 walking)")
+                             help="the monolithic reference's relative tolerance (default 1e-10 stance, 1e-4 walking)")
     convergence.add_argument("-o", "--output", type=_output_path, default=Path("out/convergence"), help="folder for the table and plot")
     _scenario_overrides(convergence)
     convergence.set_defaults(handler=_convergence)

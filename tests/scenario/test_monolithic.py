@@ -8,6 +8,7 @@ values, the cable references and joint-side motion against the co-simulation's
 import numpy as np
 import pytest
 
+from cosim.cli import main
 from cosim.engine import FmuComponent
 from cosim.leg import MUSCLES, moment_arms
 from cosim.leg.biped import CONTACT_POINTS, POINTS, bias_forces, mass_matrix, point_jacobian, points
@@ -125,15 +126,26 @@ def test_drives_muscles_and_commands_match_the_cosimulated_parts(walk):
 
 @pytest.mark.slow
 def test_jacobi_converges_at_first_order_to_the_monolithic_walk_across_a_touchdown():
-    """Quick steps (0.25 s, 0.04 m: the first touchdown at 0.233 s) over 0.26 s: the walk's
+    """Quick steps (0.25 s, 0.04 m: the first touchdown at 0.234 s) over 0.26 s: the walk's
     first lift-off and touchdown, both switched from the feet's measured forces. Jacobi with
-    held inputs is first order in the step against the monolithic walk (measured orders
-    0.9-1.0), the reference at rtol 1e-4 two orders below the smallest error."""
+    held inputs is first order in the step against the monolithic walk: measured 4.0e-4,
+    1.9e-4, 9.0e-5 m at 1, 0.5, 0.25 ms, orders 1.05 and 1.08 (at 2 ms, 1.1e-3 m: the
+    order 1.44 from there is not yet asymptotic). The reference at rtol 1e-4 differs from one
+    at 3e-5 by 2e-8 m over the shipped walk's 0.55 s (README), far below these errors."""
     overrides = tuple(Override.parse(text) for text in (
         "gait.step_period=0.25", "gait.step_length=0.04", "simulation.stop_time=0.26"))
     scenario = load_built(ROOT / "scenarios" / "walking.yaml", overrides)[0]
-    table, reference = study(scenario, [0.002, 0.001, 0.0005], [("jacobi", 0)], rtol=1e-4)
+    table, reference = study(scenario, [0.001, 0.0005, 0.00025], [("jacobi", 0)], rtol=1e-4)
     assert reference.table["leg.step"].iloc[-1] == 1  # the touchdown is in the window
     errors_m = table["hip_error_m"].to_numpy()
     assert errors_m[0] > errors_m[1] > errors_m[2] > 0, table
     assert all(0.8 < order < 1.3 for order in table["observed_order"].dropna()), table
+
+
+def test_scenarios_without_a_monolithic_form_and_bad_tolerances_are_one_line(tmp_path, capsys):
+    on = ROOT / "scenarios" / "stiffness_control" / "stance_push_on.yaml"
+    assert main(["run", str(on), "--monolithic", "-o", str(tmp_path / "x.csv")]) == 1
+    assert "monolithic reference covers the muscle actuations without stiffness control" in capsys.readouterr().err
+    walking = ROOT / "scenarios" / "walking.yaml"
+    assert main(["convergence", str(walking), "--rtol", "0", "-o", str(tmp_path / "c")]) == 2
+    assert capsys.readouterr().err.strip().endswith("--rtol: 0 is not a positive tolerance")

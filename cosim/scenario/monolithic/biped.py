@@ -40,9 +40,10 @@ X_REF, V_REF, FZ = LEG.slice("x_ref"), LEG.slice("v_ref"), OBSERVATION.slice("fz
 class BipedSystem(CoupledSystem):
     """Y = [plant state (q, qd: `BipedSimulator.y`) | drives and muscles, left leg's then right's]."""
 
-    RTOL = 1e-5
+    RTOL = 1e-4
     """18 muscles that go slack and tense (their pull-only forces jump) and 36 current-limited
-    drives: a tighter solve costs far more, for errors far below the co-simulation's (README)."""
+    drives: a tighter solve costs far more (at 1e-5 one crawled for minutes through 2 ms of the
+    walk), for differences far below the co-simulation's errors (README)."""
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario, actuators = scenario, Actuators(scenario)

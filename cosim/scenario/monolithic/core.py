@@ -30,6 +30,10 @@ from ..system import drive_start_values, push_breakpoints
 
 RELAXATIONS = (1.0, 10.0, 100.0)
 """A segment whose step size collapses goes on with the tolerances loosened by these factors."""
+JAC_FACTOR = 1e-3
+"""Largest difference step of the numerical Jacobian, relative to a state's scale (scipy's
+grows tenfold per Jacobian for a state nothing depends on, such as an unspent i^2 t budget,
+until it overflows)."""
 SWITCH_RESOLUTION = 1e-12
 """Width (s) of the bracket a mode switch is located in."""
 
@@ -359,6 +363,8 @@ class _Integration:
                     message = solver.step()
                     if solver.status == "failed":
                         break
+                    if solver.jac_factor is not None:  # scipy's difference steps grow without bound for a
+                        np.minimum(solver.jac_factor, JAC_FACTOR, out=solver.jac_factor)  # state nothing reads
                     dense = solver.dense_output()
                     bracket = system.switch_within(t_old, solver.t, dense)
                     self.record(bracket[0] if bracket else solver.t, dense)
