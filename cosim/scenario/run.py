@@ -53,6 +53,15 @@ PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "rumoca", "casadi", "pydantic")
 _log = logging.getLogger(__name__)
 
 
+def kernel_cache() -> str:
+    """The folder the leg's numba kernels are cached in (`cosim.leg.jit` sets it as numba's
+    process-wide ``CACHE_DIR``: ``cosim/leg/__pycache__/leg-kernels-<hash>``, or under
+    ``$NUMBA_CACHE_DIR``)."""
+    import numba
+
+    return numba.config.CACHE_DIR
+
+
 class RunFailed(UserError):
     """A run stopped by a component error; the CSV and the sidecar keep what was recorded
     (exit code 1: the scenario was valid, its run failed)."""
@@ -228,7 +237,7 @@ def run_file(scenario_file: str | Path, output: str | Path | None = None, progre
     RunInterrupted / RunTerminated, after the sidecar (status "ended early: ...") and the
     partial results are written. A bad output path is an OutputError."""
     scenario_file = Path(scenario_file)
-    with compiling(on_first=lambda: _log.info("compiling leg kernels (first run only, cached next to cosim/leg)")) as clock:
+    with compiling(on_first=lambda: _log.info("compiling leg kernels (first run only) into %s", kernel_cache())) as clock:
         scenario, built, text = load_built(scenario_file, overrides)
         native_stepper()
         return _run_to(scenario_file, scenario, built, text, output, progress, one_thread, warn, overrides,
