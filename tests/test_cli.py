@@ -69,6 +69,30 @@ def test_set_key_mistakes_are_one_line_naming_the_option(text, message):
         parse(STANCE.read_text(), STANCE, (Override.parse(text),))
 
 
+@pytest.mark.parametrize("text, message", [
+    ("motor=5", "'motor' is a mapping of names to values, not a single value: set one, --set motor.NAME=VALUE "
+                "(a name with dots quoted: --set 'motor[\"NAME.WITH.DOTS\"]=VALUE')"),
+    ("simulation=3", "'simulation' is a mapping of keys (step, start_time, stop_time, algorithm, extrapolation, "
+                     "iterations, record_every, adaptive), not a single value: set one of them, e.g. --set simulation.step=VALUE"),
+    ("gains.e2=5", "'gains.e2' is a mapping of keys (Kp, Kd), not a single value: set one of them, e.g. --set gains.e2.Kp=VALUE"),
+    ("simulation.step.a=1", "'simulation.step' is a single value: it has no key 'a'"),
+    ("muscle.K.x=1", "'muscle.K' is a single value: it has no key 'x' (a key with dots in its name is quoted: "
+                     "'muscle[\"K.x\"]')"),
+])
+def test_set_on_a_single_value_says_what_is_wrong(text, message, capsys):
+    assert main(["validate", str(STANCE), "--set", text]) == cli.EXIT_USAGE
+    assert capsys.readouterr().err == f"cosim validate: error: --set {text}: {message}\n"
+
+
+def test_the_quoted_key_the_message_shows_sets_a_parameter_with_dots(capsys):
+    assert main(["validate", str(STANCE), "--set", "motor.solver.rtol=1e-8"]) == cli.EXIT_USAGE
+    quoted = capsys.readouterr().err.rstrip().split("quoted: ")[1].strip("')")
+    assert quoted == 'motor["solver.rtol"]'
+    assert main(["validate", str(STANCE), "--set", f"{quoted}=1e-8"]) == cli.EXIT_OK  # MotorDrive's solver.rtol
+    scenario, _ = parse(STANCE.read_text(), STANCE, (Override.parse(f"{quoted}=1e-8"),))
+    assert scenario.motor == {"V_max": 48, "solver.rtol": 1e-8}
+
+
 def test_exit_codes(tmp_path, capsys):
     assert main(["validate", str(STANCE)]) == cli.EXIT_OK
     bad = tmp_path / "bad.yaml"

@@ -193,7 +193,8 @@ class Document:
     def override(self, overrides: tuple[Override, ...]) -> None:
         """Set every override into the data (its key path checked against the schema)."""
         for override in overrides:
-            problem = check_key(override.path, self.data)
+            problem, annotation = key_annotation(override.path, self.data)
+            problem = problem or _single_value_problem(override, annotation)
             if problem:
                 raise ScenarioError(f"{override.option}: {problem}")
             set_key(self.data, override.path, override.value)
@@ -419,11 +420,17 @@ def check_key(path: tuple | None, data: Any, root: type[BaseModel] | None = None
     """Why `path` is not a key of the `root` schema (Scenario or SystemScenario, given the
     base's `data`; default: the schema of `data`), or None. An axis changes an existing entry of a mapping of sections (a
     system's components) or adds a key to a mapping of values (start values)."""
+    return key_annotation(path, data, root)[0]
+
+
+def key_annotation(path: tuple | None, data: Any, root: type[BaseModel] | None = None) -> tuple[str | None, Any]:
+    """(`check_key`'s answer, the type annotation of the value at `path` when it is a key)."""
     annotation: Any = root or scenario_model(data)
     if path is None:
-        return 'is not a key path (name.name, name[0], name["key.with.dots"])'
+        return 'is not a key path (name.name, name[0], name["key.with.dots"])', None
     if not path:
-        return "is empty (expected a key path such as muscle.K)"
+        return "is empty (expected a key path such as muscle.K)", None
+    free_key = False  # the part before is a key of a mapping of any names (motor:, parameters:)
     for depth, part in enumerate(path):
         where = format_path(path[:depth])
         annotation = strip_optional(annotation)
@@ -432,33 +439,59 @@ def check_key(path: tuple | None, data: Any, root: type[BaseModel] | None = None
             fields = {field.alias or name: field for name, field in annotation.model_fields.items()}
             if part not in fields:
                 owner = f"'{where}'" if depth else "a scenario"
-                return f"'{part}' is not a key of {owner} (allowed: {', '.join(fields)})"
-            annotation = fields[part].annotation
+                return f"'{part}' is not a key of {owner} (allowed: {', '.join(fields)})", None
+            annotation, free_key = fields[part].annotation, False
         elif origin is dict:
             key_type, annotation = get_args(annotation)
             names = get_args(key_type) if get_origin(key_type) is Literal else ()
             if names and part not in names:
-                return f"'{part}' is not a key of '{where}' (allowed: {', '.join(map(str, names))})"
+                return f"'{part}' is not a key of '{where}' (allowed: {', '.join(map(str, names))})", None
             section = isinstance(annotation, type) and issubclass(annotation, BaseModel)
             if section and not names and part not in (data or {}):
                 has = f"it has: {', '.join(data)}" if data else "it has none"
-                return f"'{part}' is not in '{where}' of the base scenario ({has})"
+                return f"'{part}' is not in '{where}' of the base scenario ({has})", None
+            free_key = not names
         elif origin in (tuple, list):
             args = get_args(annotation)
             length = len(data) if isinstance(data, (list, tuple)) else 0
             if args and args[-1] is not Ellipsis and origin is tuple:
                 length = len(args)
             if not isinstance(part, int):
-                return f"'{where}' is a list: expected an index, got '{part}'"
+                return f"'{where}' is a list: expected an index, got '{part}'", None
             if part >= length:
-                return f"index {part} is out of range: '{where}' has {length} item(s) in the base scenario"
+                return f"index {part} is out of range: '{where}' has {length} item(s) in the base scenario", None
             annotation = args[0] if (origin is list or args[-1] is Ellipsis) else args[part]
+            free_key = False
         else:
-            name = getattr(annotation, "__name__", str(annotation))
-            return f"'{where}' is a {name} value: it has no key '{part}'"
+            quoted = ""
+            if free_key:  # motor.drive.motor.R: meant the key 'drive.motor.R'
+                dotted = ".".join(map(str, path[depth - 1:]))
+                quoted = f" (a key with dots in its name is quoted: '{format_path(path[:depth - 1])}[\"{dotted}\"]')"
+            return f"'{where}' is a single value: it has no key '{part}'{quoted}", None
         data = data.get(part) if isinstance(data, dict) else (
             data[part] if isinstance(data, (list, tuple)) and isinstance(part, int) and part < len(data) else None)
-    return None
+    return None, annotation
+
+
+def _single_value_problem(override: Override, annotation: Any) -> str | None:
+    """Why the override's value, not a mapping, cannot be set at a key whose value is a
+    mapping (a section such as simulation:, or motor:), or None."""
+    kind = strip_optional(annotation)
+    if isinstance(override.value, dict) or (override.value is None and kind is not annotation):
+        return None
+    if isinstance(kind, type) and issubclass(kind, BaseModel):
+        names = [field.alias or name for name, field in kind.model_fields.items()]
+    elif get_origin(kind) is dict:
+        key_type = get_args(kind)[0]
+        names = get_args(key_type) if get_origin(key_type) is Literal else ()
+    else:
+        return None
+    key = format_path(override.path)
+    if names:
+        return (f"'{key}' is a mapping of keys ({', '.join(map(str, names))}), not a single value: "
+                f"set one of them, e.g. --set {key}.{names[0]}=VALUE")
+    return (f"'{key}' is a mapping of names to values, not a single value: set one, --set {key}.NAME=VALUE "
+            f"(a name with dots quoted: --set '{key}[\"NAME.WITH.DOTS\"]=VALUE')")
 
 
 def set_key(data: dict, path: tuple, value: Any) -> None:

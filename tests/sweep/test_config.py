@@ -75,7 +75,7 @@ MISTAKES = [
     (HEAD + "axes:\n  external_forces.3.force: [[1, 0]]\n", 3,
      "index 3 is out of range: 'external_forces' has 1 item(s)"),
     (HEAD + "axes:\n  gains.x7.Kp: [1]\n", 3, "'x7' is not a key of 'gains' (allowed: e1, f1"),
-    (HEAD + "axes:\n  leg.x: [1]\n", 3, "'leg' is a Literal value: it has no key 'x'"),
+    (HEAD + "axes:\n  leg.x: [1]\n", 3, "'leg' is a single value: it has no key 'x'"),
     (HEAD + "axes:\n  muscle.K: 3000\n", 3, "axes.muscle.K: 3000: expected a list of values or {start, stop, num}"),
     (HEAD + "axes:\n  muscle.K: {start: 1, stop: 2}\n", 3, "axes.muscle.K: a grid range needs num or step"),
     (HEAD + "axes:\n  muscle.K: {start: 1, stop: 2, nun: 3}\n", 3,
