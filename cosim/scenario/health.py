@@ -17,7 +17,9 @@ with its reason. Whether the initialisation settled comes from the engine's coup
 
 from __future__ import annotations
 
+import fnmatch
 import math
+import re
 import textwrap
 from dataclasses import dataclass
 from fnmatch import fnmatchcase
@@ -97,20 +99,34 @@ class Watch:
 
 
 def watches(system: System, checks: tuple[Check, ...] = CHECKS) -> list[Watch]:
-    """The checks that match variables of `system`, with their variables and limits."""
-    names = [(c.name, v) for c in system.components for v, var in c.variables.items()
-             if var.causality is not Causality.PARAMETER]
+    """The checks that match variables of `system`, with their variables and limits. Each
+    pattern's component part is matched against the component names, and its variable part
+    only against the variables of the components it matched (by name when it has no wildcard)."""
     out = []
     for check in checks:
         patterns = [p.partition(".")[::2] for p in check.patterns]
-        matched = tuple(f"{c}.{v}" for c, v in names
-                        if any(fnmatchcase(c, pc) and fnmatchcase(v, pv) for pc, pv in patterns))
+        matched = tuple(f"{c.name}.{v}" for c in system.components
+                        for v in _matching(c.variables, [pv for pc, pv in patterns if fnmatchcase(c.name, pc)]))
         if not matched:
             continue
         limits = tuple(_parameter(system, n.partition(".")[0], check.limit) if isinstance(check.limit, str)
                        else check.limit for n in matched)
         out.append(Watch(check, matched, limits))
     return out
+
+
+def _matching(variables: dict, patterns: list[str]) -> list[str]:
+    """The names of `variables` (name -> Variable, in the component's order) that are not
+    parameters and match any of the fnmatch `patterns`, in that order."""
+    found = set()
+    for pattern in patterns:
+        if any(c in pattern for c in "*?["):
+            found.update(filter(re.compile(fnmatch.translate(pattern)).match, variables))
+        elif pattern in variables:
+            found.add(pattern)
+    names = [v for v in found if variables[v].causality is not Causality.PARAMETER]
+    order = list(variables) if len(names) > 1 else names
+    return sorted(names, key=order.index)
 
 
 def _parameter(system: System, component: str, name: str) -> str:

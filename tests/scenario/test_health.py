@@ -3,6 +3,7 @@ ankle force against the momentum of its recorded motion, and the paper's failing
 through the command line (warnings, exit 0, and 3 with --strict)."""
 
 import json
+from fnmatch import fnmatchcase
 from pathlib import Path
 
 import numpy as np
@@ -12,8 +13,10 @@ from tests.engine.engine_models import Source
 
 from cosim.cli import STRICT_EXIT, main
 from cosim.engine import Execution, GaussSeidel, System
+from cosim.engine.variables import Causality
 from cosim.scenario import health
 from cosim.scenario.health import Check
+from cosim.scenario.loader import load_built
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
@@ -39,6 +42,25 @@ def test_checks_bind_to_matching_variables_and_read_parameter_limits():
     assert not floor["ok"] and (floor["value"], floor["time"]) == (0.0, 0.0)
     assert result["warnings"] == ["too fast: fixed 3 m/s (b.y at t = 1 s), limit <= 2 m/s",
                                   "too slow: floor 0 m/s (a.y at t = 0 s), limit >= 0.5 m/s"]
+
+
+@pytest.mark.parametrize("scenario", ["stance_push.yaml", "walking_push.yaml"])
+def test_checks_watch_what_fnmatch_on_every_variable_matches(scenario):
+    """Matching per component (and by name without a wildcard) binds the variables, in the
+    same order, that fnmatch on every "component.variable" pair binds: the checks' own
+    definition, for every shipped check and for patterns with ?, [] and wildcards on both sides."""
+    _, built, _ = load_built(SCENARIOS / scenario)
+    checks = health.CHECKS + (Check("any", ("*_?[24].f", "leg.q_*", "drive*.V", "*.hip_?"), "maximum", "1"),
+                              Check("parameters", ("drive_*.I_peak",), "maximum", "A"))
+    pairs = [(c.name, v) for c in built.system.components for v, var in c.variables.items()
+             if var.causality is not Causality.PARAMETER]
+    bound = {w.check.key: w.variables for w in health.watches(built.system, checks)}
+    for check in checks:
+        patterns = [p.partition(".")[::2] for p in check.patterns]
+        expected = tuple(f"{c}.{v}" for c, v in pairs
+                         if any(fnmatchcase(c, pc) and fnmatchcase(v, pv) for pc, pv in patterns))
+        assert bound.get(check.key, ()) == expected, check.key
+    assert len(bound["any"]) > 10 and "parameters" not in bound  # parameters are not watched
 
 
 def run(scenario: Path, csv: Path, *flags: str) -> int:
