@@ -404,15 +404,20 @@ class Statistics:
     - ``constants``: variables read once after the initialisation (e.g. parameters).
 
     A sample at t_k stands for the interval [t_k, t_k+1) (the last one for none), so
-    times and RMS cover the run's length ``duration`` (s).
+    times and RMS cover the run's length ``duration`` (s). The samples are read by a `Gather`.
     """
 
     def __init__(self, variables: Sequence[str], flags: Mapping[str, Sequence[str]] | None = None,
                  constants: Sequence[str] = ()) -> None:
         flags = dict(flags or {})
+        empty = [name for name, group in flags.items() if not group]
+        if empty:
+            raise ConfigurationError(f"statistics: the flag group '{empty[0]}' has no variables")
         self.variables = tuple(dict.fromkeys([*variables, *(v for group in flags.values() for v in group)]))
         position = {v: k for k, v in enumerate(self.variables)}
-        self._groups = {name: np.array([position[v] for v in group], dtype=np.intp) for name, group in flags.items()}
+        self._groups = tuple(flags)
+        self._flag_index = np.array([position[v] for group in flags.values() for v in group], dtype=np.intp)
+        self._group_starts = np.cumsum([0] + [len(group) for group in flags.values()][:-1], dtype=np.intp)
         self._constant_names = tuple(constants)
         self.constants: dict[str, float] = {}
         self.duration = 0.0
@@ -428,7 +433,9 @@ class Statistics:
         self._minimum, self._maximum = np.full(n, np.inf), np.full(n, -np.inf)
         self._time_of_minimum, self._time_of_maximum = np.zeros(n), np.zeros(n)
         self._peak, self._square = np.zeros(n), np.zeros(n)
+        self._scratch, self._beyond = np.zeros(n), np.zeros(n, dtype=bool)
         self._flag_time = np.zeros(len(self._groups))
+        self._flagged = np.zeros(len(self._flag_index), dtype=bool)
         self._time: float | None = None
         self.duration = 0.0
         values = np.zeros(len(self._constant_names))
@@ -436,21 +443,28 @@ class Statistics:
         self.constants = dict(zip(self._constant_names, values.tolist()))
 
     def step_completed(self, step: int, time: float) -> None:
+        # in place, a few numpy calls per step: each costs ~1 us on arrays this small
         row, previous = self._previous, self._row  # swap: the last sample becomes the previous
         self._row, self._previous = row, previous
         self._gather.read(row)
+        scratch, beyond = self._scratch, self._beyond
         if self._time is not None:
             dt = time - self._time
             self.duration += dt
-            self._square += dt * previous * previous
-            for k, flagged in enumerate(self._groups.values()):
-                if np.any(previous[flagged] > 0.5):
-                    self._flag_time[k] += dt
+            np.multiply(previous, dt, out=scratch)
+            np.multiply(scratch, previous, out=scratch)
+            np.add(self._square, scratch, out=self._square)
+            if self._groups:
+                np.greater(previous.take(self._flag_index), 0.5, out=self._flagged)
+                self._flag_time[np.logical_or.reduceat(self._flagged, self._group_starts)] += dt
         self._time = time
-        lower, higher = row < self._minimum, row > self._maximum
-        self._minimum[lower], self._time_of_minimum[lower] = row[lower], time
-        self._maximum[higher], self._time_of_maximum[higher] = row[higher], time
-        np.fmax(self._peak, np.abs(row), out=self._peak)
+        np.less(row, self._minimum, out=beyond)  # False for NaN: NaN samples are skipped
+        np.copyto(self._minimum, row, where=beyond)
+        np.copyto(self._time_of_minimum, time, where=beyond)
+        np.greater(row, self._maximum, out=beyond)
+        np.copyto(self._maximum, row, where=beyond)
+        np.copyto(self._time_of_maximum, time, where=beyond)
+        np.fmax(self._peak, np.abs(row, out=scratch), out=self._peak)
 
     def simulation_finished(self, time: float) -> None:
         pass

@@ -6,7 +6,7 @@ import pytest
 from tests.engine.engine_models import Affine, FailsAt, Integrator, Source
 
 from cosim.engine import (
-    ComponentError, Connection, CsvWriter, Execution, GaussSeidel, Jacobi, Ramp, Recorder,
+    ComponentError, ConfigurationError, Connection, CsvWriter, Execution, GaussSeidel, Jacobi, Ramp, Recorder,
     SetValue, Statistics, System, Table,
 )
 
@@ -122,12 +122,14 @@ def test_progress_bar_counts_every_step_and_hides_when_asked(capsys):
 def test_statistics_observer_agrees_with_the_recorded_samples():
     """Statistics of y = 2 t - 1 on [0, 1] (h = 0.1) and of a flag, against the same figures
     computed from a Recorder's table: extremes and their times, peak |y|, RMS with each sample
-    held over its step (closed form sum_k y_k^2 h), time with y > 0.5, a parameter read once."""
+    held over its step (closed form sum_k y_k^2 h), time with y > 0.5 and with either of two
+    flags set, a parameter read once; a flag group without variables is refused."""
     source = Source("s", {"slope": 2.0})
     shifted = Affine("a", {"offset": -1.0})
     system = System([source, shifted], [Connection("s.y", "a.u")])
-    table, stats = Table(), Statistics(["a.y"], flags={"high": ["a.y"]}, constants=["a.offset"])
-    Execution(system, GaussSeidel(), 0.1, 0.0, 1.0, observers=[Recorder(["a.y"], sinks=[table]), stats]).run()
+    table = Table()
+    stats = Statistics(["a.y"], flags={"high": ["a.y"], "either": ["s.y", "a.y"]}, constants=["a.offset"])
+    Execution(system, GaussSeidel(), 0.1, 0.0, 1.0, observers=[Recorder(["a.y", "s.y"], sinks=[table]), stats]).run()
     t, y = table.times, table.column("a.y")
     result = stats.result()["a.y"]
     assert (result.minimum, result.time_of_minimum) == (y.min(), t[y.argmin()]) == (-1.0, 0.0)
@@ -136,4 +138,8 @@ def test_statistics_observer_agrees_with_the_recorded_samples():
     assert result.rms == pytest.approx(np.sqrt(np.sum(y[:-1] ** 2 * np.diff(t)) / 1.0), rel=1e-14)
     assert stats.duration == pytest.approx(1.0, rel=1e-14)
     assert stats.flag_times()["high"] == pytest.approx(np.sum(np.diff(t)[y[:-1] > 0.5]), rel=1e-12)
+    either = (y[:-1] > 0.5) | (table.column("s.y")[:-1] > 0.5)
+    assert stats.flag_times()["either"] == pytest.approx(np.sum(np.diff(t)[either]), rel=1e-12) == pytest.approx(0.7)
     assert stats.constants == {"a.offset": -1.0}
+    with pytest.raises(ConfigurationError, match="flag group 'none' has no variables"):
+        Statistics(["a.y"], flags={"none": []})
