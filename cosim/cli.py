@@ -215,9 +215,11 @@ def _write_report(csv: Path, output: Path | None = None) -> None:
 
 
 def _convergence(args: argparse.Namespace) -> int:
+    from cosim import figure_style as style
     from cosim.scenario import convergence, systems
     from cosim.scenario.loader import load_built
 
+    figures = _figure_settings(args)
     scenario, built, _ = load_built(args.scenario, _overrides(args))
     signals = None
     if isinstance(scenario, systems.SystemScenario):
@@ -241,10 +243,12 @@ def _convergence(args: argparse.Namespace) -> int:
     args.output.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.output / "convergence.csv", index=False)
     reference.table.to_csv(args.output / reference.file_name, index=False)
-    convergence.plot(table, args.output / "convergence.png", reference)
+    files = style.write(lambda: [convergence.figure(table, reference, scenario)], args.output,
+                        title=f"Figures of cosim convergence {args.scenario}", **figures)
     print(f"reference: {reference.description}")
     print(table.drop(columns=["reference"]).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
-    print(args.output / "convergence.csv")
+    for path in (args.output / "convergence.csv", *files):
+        print(path)
     return EXIT_OK
 
 
@@ -290,14 +294,32 @@ def _list_option(text: str, option: str, allowed: tuple[str, ...] | None = None)
     return items
 
 
-def _plot(args: argparse.Namespace) -> int:
-    from cosim.report import style, write_figures
+def _figure_options(parser: argparse.ArgumentParser) -> None:
+    """--format and --dpi of a command that writes figures (`cosim.figure_style`)."""
+    from cosim.figure_style import DEFAULT_DPI, FORMATS
 
-    formats = _list_option(args.format, "--format", style.FORMATS)
-    names = _list_option(args.signals, "--signals") if args.signals is not None else None
+    parser.add_argument("--format", default="png",
+                        help=f"comma-separated figure formats among {','.join(FORMATS)} (default: png)")
+    parser.add_argument("--dpi", type=int, default=DEFAULT_DPI,
+                        help=f"resolution of PNG figures (default: {DEFAULT_DPI})")
+
+
+def _figure_settings(args: argparse.Namespace) -> dict:
+    """The checked --format and --dpi, as keywords (formats, dpi) of the figure writers."""
+    from cosim.figure_style import FORMATS
+
+    formats = _list_option(args.format, "--format", FORMATS)
     if args.dpi <= 0:
         raise OptionError(f"--dpi must be positive, got {args.dpi}")
-    for path in write_figures(args.results, args.output, formats, args.dpi, names):
+    return {"formats": formats, "dpi": args.dpi}
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from cosim.report import write_figures
+
+    figures = _figure_settings(args)
+    names = _list_option(args.signals, "--signals") if args.signals is not None else None
+    for path in write_figures(args.results, args.output, signal_names=names, **figures):
         print(path)
     return EXIT_OK
 
@@ -322,7 +344,7 @@ def _references(args: argparse.Namespace) -> int:
     for csv in regenerate(args.scenarios, args.results):
         figures = args.results / f"{csv.stem}_plots"
         shutil.rmtree(figures, ignore_errors=True)  # generated: no figure of an older layout stays
-        write_figures(csv, figures)
+        write_figures(csv, figures, show_progress=False)  # the bar is the scenarios'
         print(csv)
     return EXIT_OK
 
@@ -360,10 +382,11 @@ def _capacity(args: argparse.Namespace) -> int:
     from cosim.analysis.report import summary, write_capacity
     from cosim.scenario.analysis import load_input
 
+    figures = _figure_settings(args)
     data = load_input(args.input, args.posture, args.force_max, args.every)
     output = args.output or Path("out") / f"{args.input.stem}_capacity"
     report = write_capacity(output, data.leg, data.muscles, data.muscle_law, data.postures, data.tensions,
-                            args.budget, args.gravity, args.velocity, source=str(args.input))
+                            args.budget, args.gravity, args.velocity, source=str(args.input), **figures)
     print(summary(report).to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     for path in report.files:
         print(path)
@@ -376,13 +399,14 @@ def _stiffness(args: argparse.Namespace) -> int:
     from cosim.analysis.report import write_co_contraction
     from cosim.scenario.analysis import load_input
 
+    figures = _figure_settings(args)
     data = load_input(args.input, args.posture)
     try:
         start, stop, num = (float(v) for v in args.pretension.split(":"))
     except ValueError:
         raise UserError(f"--pretension takes START:STOP:NUM in N, got {args.pretension!r}") from None
     table, files = write_co_contraction(args.output, data.leg, data.postures[0], data.muscles, data.muscle_law,
-                                        args.K3, np.linspace(start, stop, int(num)))
+                                        args.K3, np.linspace(start, stop, int(num)), source=str(args.input), **figures)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     for path in files:
         print(path)
@@ -393,10 +417,11 @@ def _actuations(args: argparse.Namespace) -> int:
     from cosim.sweep import execute, load
     from cosim.sweep.comparison import check_plan, write_comparison
 
+    figures = _figure_settings(args)
     plan = load(args.sweep, args.runs)
     check_plan(plan)
     result = execute(plan, scheduler=args.scheduler or plan.scheduler, progress=False if args.quiet else None)
-    table, files = write_comparison(result, args.output)
+    table, files = write_comparison(result, args.output, plan, **figures)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     for path in files:
         print(path)
@@ -406,7 +431,7 @@ def _actuations(args: argparse.Namespace) -> int:
 def _side_by_side(args: argparse.Namespace) -> int:
     from cosim.sweep.comparison import run_side_by_side
 
-    table, files = run_side_by_side(args.scenarios, args.output)
+    table, files = run_side_by_side(args.scenarios, args.output, **_figure_settings(args))
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     for path in files:
         print(path)
@@ -477,7 +502,8 @@ def _parser() -> argparse.ArgumentParser:
                              help="system scenario: the signals whose error is measured (default: every connected output)")
     convergence.add_argument("--rtol", type=float, default=None,
                              help="the monolithic reference's relative tolerance (default 1e-10 stance, 1e-4 walking)")
-    convergence.add_argument("-o", "--output", type=_output_path, default=Path("out/convergence"), help="folder for the table and plot")
+    convergence.add_argument("-o", "--output", type=_output_path, default=Path("out/convergence"), help="folder for the table and figure")
+    _figure_options(convergence)
     _scenario_overrides(convergence)
     convergence.set_defaults(handler=_convergence)
 
@@ -500,8 +526,7 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("results", type=Path, help="results CSV written by 'cosim run'")
     plot.add_argument("-o", "--output", type=_output_path, default=None,
                       help="folder for the figures (default: <results stem>_plots next to the CSV)")
-    plot.add_argument("--format", default="png", help="comma-separated formats among png,pdf,svg (default: png)")
-    plot.add_argument("--dpi", type=int, default=200, help="resolution of PNG figures (default: 200)")
+    _figure_options(plot)
     plot.add_argument("--signals", default=None, metavar="A,B,...",
                       help="one figure of these columns against time instead (any results CSV)")
     plot.set_defaults(handler=_plot)
@@ -559,10 +584,11 @@ def _parser() -> argparse.ArgumentParser:
         epilog=_examples("cosim actuations scenarios/sweeps/actuation_push.yaml -o out/actuations"))
     actuations.add_argument("sweep", type=Path, help="sweep YAML whose axes are actuation and external_forces.0.force")
     actuations.add_argument("-o", "--output", type=_output_path, default=Path("out/actuations"),
-                            help="folder of comparison.csv and comparison.png")
+                            help="folder of comparison.csv and the comparison figure")
     actuations.add_argument("--runs", type=Path, default=None,
                             help="folder of the sweep's runs (default: the sweep's output:, else out/sweeps/<name>)")
     actuations.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (default: local)")
+    _figure_options(actuations)
     actuations.set_defaults(handler=_actuations)
 
     side = commands.add_parser("side-by-side", help="run scenarios and tabulate and plot their metrics side by side "
@@ -570,7 +596,8 @@ def _parser() -> argparse.ArgumentParser:
         epilog=_examples("cosim side-by-side scenarios/stiffness_control/stance_push_off.yaml scenarios/stiffness_control/stance_push_on.yaml"))
     side.add_argument("scenarios", type=Path, nargs="+", help="scenario YAML files")
     side.add_argument("-o", "--output", type=_output_path, default=Path("out/side_by_side"),
-                      help="folder for the runs, side_by_side.csv and side_by_side.png")
+                      help="folder for the runs, side_by_side.csv and the side_by_side figure")
+    _figure_options(side)
     side.set_defaults(handler=_side_by_side)
 
     capacity = commands.add_parser("capacity", help="end-point force polytopes (paper fig. 3) and stiffness of the "
@@ -587,6 +614,7 @@ def _parser() -> argparse.ArgumentParser:
     capacity.add_argument("--velocity", action="store_true", help="shift them by the velocity torques C qd")
     capacity.add_argument("--every", type=int, default=1, help="analyse every n-th recorded or planned posture")
     capacity.add_argument("-o", "--output", type=_output_path, default=None, help="folder (default: out/<stem>_capacity)")
+    _figure_options(capacity)
     capacity.set_defaults(handler=_capacity)
 
     stiffness = commands.add_parser("stiffness", help="end-point stiffness under co-contraction: a pretension sweep "
@@ -597,6 +625,7 @@ def _parser() -> argparse.ArgumentParser:
     stiffness.add_argument("--pretension", default="0:200:21", help="START:STOP:NUM pretension of every pair, N")
     stiffness.add_argument("--K3", type=float, default=3e7, help="progressive spring term of the second law, N/m^3")
     stiffness.add_argument("-o", "--output", type=_output_path, default=Path("out/stiffness"), help="folder")
+    _figure_options(stiffness)
     stiffness.set_defaults(handler=_stiffness)
     return parser
 

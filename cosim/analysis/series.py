@@ -68,18 +68,15 @@ def capacity_table(results: list[Capacity]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def stiffness_table(leg: StaticLeg, postures: list[Posture], muscles: Muscles, mp: MuscleParameters,
-                    tensions: list[np.ndarray] | None = None) -> pd.DataFrame:
-    """End-point stiffness at each posture with the given muscle tensions (N), else the
-    forces holding the posture (`holding_forces`): time (s), principal stiffnesses (N/m),
-    major axis angle (rad), end-point force (N)."""
-    rows = []
-    for i, posture in enumerate(postures):
-        f = tensions[i] if tensions is not None else holding_forces(leg, posture, muscles)
-        K = end_point_stiffness(leg, posture, muscles.names, f, mp)
-        rows.append({"time": posture.time, "k_major_N_per_m": K.principal[0], "k_minor_N_per_m": K.principal[1],
-                     "major_angle_rad": K.angle, "force_x_N": K.force[0], "force_z_N": K.force[1]})
-    return pd.DataFrame(rows)
+def stiffness_row(leg: StaticLeg, posture: Posture, muscles: Muscles, mp: MuscleParameters,
+                  tensions: np.ndarray | None = None) -> dict:
+    """End-point stiffness at the posture with the given muscle tensions (N), else the forces
+    holding the posture (`holding_forces`): time (s), principal stiffnesses (N/m), major axis
+    angle (rad), end-point force (N); one row of stiffness.csv."""
+    f = tensions if tensions is not None else holding_forces(leg, posture, muscles)
+    K = end_point_stiffness(leg, posture, muscles.names, f, mp)
+    return {"time": posture.time, "k_major_N_per_m": K.principal[0], "k_minor_N_per_m": K.principal[1],
+            "major_angle_rad": K.angle, "force_x_N": K.force[0], "force_z_N": K.force[1]}
 
 
 def holding_forces(leg: StaticLeg, posture: Posture, muscles: Muscles) -> np.ndarray:

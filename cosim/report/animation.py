@@ -1,7 +1,8 @@
 """`cosim animate`: the gait as a GIF (Pillow) or MP4 (ffmpeg from the imageio-ffmpeg wheel).
 
 Frames follow `gait.frame_rows`: one per 1/fps s of simulated time, so a run of T s gives
-floor(T fps) + 1 frames played at fps frames per second (real time).
+floor(T fps) + 1 frames played at fps frames per second (real time); progress counts the
+frames written.
 """
 
 from __future__ import annotations
@@ -10,8 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim import figure_style as style
+from cosim import progress
+
 from . import gait as gait_geometry
-from . import style
 from .results import Results, ResultsError, read
 
 WRITERS = {".gif": "pillow", ".mp4": "ffmpeg"}
@@ -121,6 +124,7 @@ def write(csv: str | Path, output: str | Path, fps: float = DEFAULT_FPS, dpi: in
 
         animation = FuncAnimation(fig, show, frames=len(rows), blit=False)
         output.parent.mkdir(parents=True, exist_ok=True)
-        animation.save(output, writer=writer, dpi=dpi)
+        with progress.bar(len(rows), "animate", "frame") as bar:
+            animation.save(output, writer=writer, dpi=dpi, progress_callback=lambda i, n: bar.update())
         plt.close(fig)
     return output, len(rows)

@@ -22,12 +22,12 @@ columns present in the CSV are drawn; a figure with nothing to draw is left out.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from cosim import figure_style as style
+from cosim.figure_style import Drawn
+
 from . import gait as gait_geometry
-from . import style
 from .results import Results
 
 PAIRS = {1: ("e1", "f1"), 2: ("e2", "f2"), 3: ("e3", "f3"), 4: ("e4", "f4"), 5: ("e5",)}
@@ -35,13 +35,6 @@ GROUPS = {"mono": (1, 2, 4), "bi": (3, 5)}
 GROUP_NAMES = {"mono": "monoarticular", "bi": "biarticular"}
 PAPER_MOTOR_FIGURE = {2: 8, 4: 9, 5: 10}
 JOINTS = ("hip", "knee", "ankle")
-
-
-@dataclass
-class Drawn:
-    name: str  # file stem
-    fig: object  # matplotlib Figure
-    caption: str
 
 
 def _leg_label(side: str) -> str:
@@ -346,11 +339,10 @@ PAPER_FIGURES = (joint_torques, muscle_torques, motor_tracking)
 FIGURES = PAPER_FIGURES + (joint_angles, muscle_forces, motor_electrical, hip_path, gait_snapshots)
 
 
-def draw_all(r: Results, captions: bool = True):
+def draw_all(r: Results, done=None):
     """Every figure the CSV's columns allow, one `Drawn` at a time (open; the caller saves
-    and closes it); `captions`: the caption is also drawn under the figure."""
+    and closes it); ``done()`` after each kind of figure (`FIGURES`), for progress."""
     for figure in FIGURES:
-        for d in figure(r):
-            if captions:
-                style.add_caption(d.fig, d.caption)
-            yield d
+        yield from figure(r)
+        if done is not None:
+            done()

@@ -8,7 +8,8 @@ Sections: status and run health (the sidecar's ``health``: its warnings highligh
 other entries listed as they come), the gait animation (time slider, play/pause, speed),
 every figure with its caption, metrics tables, the run (versions, algorithm, step, wall
 time, coupling), the scenario, every recorded signal (unit, range, final value) and a
-generic figure of the signals no other figure shows.
+generic figure of the signals no other figure shows. Progress (`cosim.progress`) counts the
+kinds of figure drawn.
 
 When the page has drawn its first frame and decoded every figure it sets
 ``<body data-report="ready">`` (``"error"`` and a message in ``#report-status`` if not).
@@ -26,9 +27,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.colors import to_hex
 
+from cosim import figure_style as style
+from cosim import progress
 from cosim.sweep.metrics import compute as run_metrics
 
-from . import figures, signals, style
+from . import figures, signals
 from .animation import colours
 from .gait import arrow_scale, frame_rows
 from .gait import read as read_gait
@@ -376,10 +379,11 @@ def write(csv: str | Path, output: str | Path | None = None) -> Path:
     output = Path(output) if output is not None else r.csv.with_suffix(".html")
     data = _gait_data(r)
     items = []
-    with style.applied():
-        for d in figures.draw_all(r, captions=False):
+    with progress.bar(len(figures.FIGURES) + 1, "report", "figure kind") as bar, style.applied():
+        for d in figures.draw_all(r, done=bar.update):
             items.append(_figure_html(d))
-    drawn_columns = set(r.used)
+        others = signals_section(r, set(r.used))
+        bar.update()
     sidecar = r.sidecar
     status = sidecar.get("status", "no sidecar")
     description = r.scenario.description if r.scenario else ""
@@ -393,7 +397,7 @@ def write(csv: str | Path, output: str | Path | None = None) -> Path:
     figures_html = (f"<section id='figures'><h2>Figures</h2>{''.join(items)}</section>" if items else
                     "<section id='figures'><h2>Figures</h2><p>No leg figure applies to these columns.</p></section>")
     body = (head + health_section(r) + player_section(data) + figures_html + metrics_section(r) + run_section(r)
-            + scenario_section(r) + signals_section(r, drawn_columns) + "<p id='report-status'>loading</p>")
+            + scenario_section(r) + others + "<p id='report-status'>loading</p>")
     script = ""
     if data is not None:
         payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")

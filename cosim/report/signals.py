@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import difflib
 
-from . import style
-from .figures import Drawn
+from cosim import figure_style as style
+from cosim.figure_style import Drawn
+
 from .results import Results, ResultsError
 
 PER_PANEL = 6

@@ -14,7 +14,8 @@ of the largest step, and compared with a reference:
   (``relative_error``, 1; a constant signal: over its magnitude, else over 1).
 
 The observed order between two steps is log(e(h1) / e(h2)) / log(h1 / h2) of that error.
-Writes a table (CSV, its ``reference`` column says which reference) and a log-log plot.
+Writes a table (CSV, its ``reference`` column says which reference) and a log-log figure with
+its caption (`figure`, in `cosim.figure_style`).
 """
 
 from __future__ import annotations
@@ -28,9 +29,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cosim import figure_style as style
 from cosim import progress
 from cosim.engine import ConfigurationError, Execution, Recorder, Table
 from cosim.errors import UserError
+from cosim.figure_style import Drawn
 
 from . import loader, monolithic, systems
 from .schema import AdaptiveSettings, Scenario
@@ -229,27 +232,33 @@ def study(scenario, steps: list[float], runs: list[tuple[str, int]], tolerances:
     return table, reference
 
 
-def plot(table: pd.DataFrame, path: Path, reference: LegReference | SystemReference) -> Path:
-    """Log-log plot of the reference's error measure against the number of communication steps."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.5, 5))
+def figure(table: pd.DataFrame, reference: LegReference | SystemReference, scenario) -> Drawn:
+    """Log-log plot of the reference's error measure against the number of communication
+    steps, one line per algorithm (and per adaptive tolerance series), with its caption."""
+    fig, axes = style.panels(1, height=3.6, width=style.WIDTH * 0.8, sharex=False)
+    ax = axes[0, 0]
     for (name, extrapolation), group in table.groupby(["algorithm", "extrapolation"], sort=False):
         adaptive = "adaptive" in name
         order = group["observed_order"].dropna() if "observed_order" in group else []
         label = f"{name}, extrapolation {extrapolation}"
         if len(order):
             label += f" (observed order {order.iloc[-1]:.2f})"
-        ax.loglog(group["steps"], group[reference.measure], "s--" if adaptive else "o-", label=label)
-    ax.set_xlabel("communication steps over the run [1]  (fixed step: run length / h)")
-    ax.set_ylabel(reference.label)
-    ax.set_title(f"Co-simulation error against the reference ({reference.description})", fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+        ax.loglog(group["steps"], group[reference.measure], "s--" if adaptive else "o-", label=label, ms=4)
+    ax.set_xlabel("communication steps over the run [1]")
+    ax.set_ylabel(reference.label.replace(" vs ", "\nvs ", 1))
+    ax.grid(True, which="both")
+    ax.legend(loc="best")
+    sim = scenario.simulation
+    fixed = table[table["tolerance"].isna()]
+    runs = ", ".join(f"{a} with extrapolation {e}" for a, e in
+                     fixed[["algorithm", "extrapolation"]].drop_duplicates().itertuples(index=False))
+    steps = ", ".join(f"{h:g}" for h in sorted(fixed["step_s"].unique(), reverse=True))
+    tolerances = sorted(table["tolerance"].dropna().unique(), reverse=True)
+    adaptive = (f"; squares, dashed: error-controlled steps at relative tolerances "
+                f"{', '.join(f'{t:g}' for t in tolerances)} (time base {min(fixed['step_s']):g} s)" if tolerances else "")
+    caption = (f"Co-simulation error of scenario '{scenario.name}' ({sim.start_time:g} to {sim.stop_time:g} s) "
+               f"against the reference, {reference.description}: {reference.label} against the number of "
+               f"communication steps (fixed step: run length / h), log-log. Circles, solid: fixed steps h = {steps} "
+               f"s{adaptive}; {runs}. The legend gives the observed order between the two smallest steps, "
+               f"log(e(h1) / e(h2)) / log(h1 / h2).")
+    return Drawn("convergence", fig, caption)

@@ -48,6 +48,7 @@ def test_capacity_of_given_postures_and_a_wrong_posture(tmp_path, capsys):
     table = pd.read_csv(out / "capacity.csv")
     assert list(table["vertices"]) == [6, 4, 4, 6, 4, 4]
     assert (out / "capacity_2.png").exists()
+    capsys.readouterr()  # the analysis's output and progress lines
     assert main(["capacity", str(REPO / "scenarios/stance.yaml"), "--posture", "0,0,0", "-o", str(out)]) == 2  # an argument mistake
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--posture" in err[0] and "pi/2" in err[0]

@@ -6,8 +6,9 @@ import pandas as pd
 import pytest
 from PIL import Image
 
+from cosim import figure_style as style
 from cosim.cli import main
-from cosim.report import signals, style
+from cosim.report import signals
 from cosim.report.gait import frame_count, frame_rows
 from cosim.report.results import read
 

@@ -1,17 +1,15 @@
 """Publication figures: every format, captions with the run's values, readable layouts."""
 
-import itertools
-import re
-import xml.etree.ElementTree as ElementTree
-
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from PIL import Image
+from tests.figure_checks import check_formats, check_readable
 
+from cosim import figure_style as style
 from cosim.cli import main
 from cosim.leg import moment_arms
-from cosim.report import figures, style
+from cosim.report import figures
 from cosim.report.results import read
 
 STANCE_FIGURES = ["fig05_joint_torques", "fig07_muscle_torques", "fig08_motor_pair2", "fig09_motor_pair4",
@@ -21,35 +19,11 @@ STANCE_FIGURES = ["fig05_joint_torques", "fig07_muscle_torques", "fig08_motor_pa
 the run's own figures."""
 
 
-def _check_png(path):
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    with Image.open(path) as image:
-        image.verify()
-
-
-def _check_pdf(path):
-    data = path.read_bytes()
-    assert data.startswith(b"%PDF-") and data.rstrip().endswith(b"%%EOF")
-    assert len(re.findall(rb"/Type\s*/Page\b", data)) == 1
-
-
-def _check_svg(path):
-    root = ElementTree.parse(path).getroot()
-    assert root.tag == "{http://www.w3.org/2000/svg}svg"
-    assert root.findall(".//{http://www.w3.org/2000/svg}path")
-
-
 @pytest.mark.slow
 def test_every_figure_in_png_pdf_and_svg(stance_run, tmp_path):
     out = tmp_path / "figs"
     assert main(["plot", str(stance_run), "-o", str(out), "--format", "png,pdf,svg", "--dpi", "100"]) == 0
-    for name in STANCE_FIGURES:
-        _check_png(out / f"{name}.png")
-        _check_pdf(out / f"{name}.pdf")
-        _check_svg(out / f"{name}.svg")
-    assert sorted(p.stem for p in out.glob("*.png")) == sorted(STANCE_FIGURES)
-    captions = (out / "captions.md").read_text()
-    assert all(f"`{name}`" in captions for name in STANCE_FIGURES)
+    check_formats(out, STANCE_FIGURES)
     # --dpi scales the pixels: the same figure at 200 dpi has twice the width (within the tight bbox rounding)
     sizes = []
     for dpi in (100, 200):
@@ -73,37 +47,6 @@ def test_captions_carry_the_scenarios_values(stance_run):
     assert "moment arm r = 0.03 m" in drawn["fig07_muscle_torques"].caption
 
 
-def _drawn_texts(fig):
-    """(text, window extent) of every non-empty text matplotlib draws: titles, axis labels,
-    tick labels inside the view, legends, figure texts (the caption)."""
-    fig.canvas.draw()
-    renderer = fig.canvas.get_renderer()
-    texts = list(fig.texts) + [t for legend in fig.legends for t in legend.get_texts()]
-    for ax in fig.axes:
-        if not ax.get_visible():
-            continue
-        texts += [ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label]
-        for axis in (ax.xaxis, ax.yaxis):
-            low, high = sorted(axis.get_view_interval())
-            span = high - low
-            for tick in axis.get_major_ticks():
-                if low - 1e-9 * span <= tick.get_loc() <= high + 1e-9 * span:
-                    texts += [tick.label1, tick.label2]
-        if ax.get_legend() is not None:
-            texts += ax.get_legend().get_texts()
-    return [(t, t.get_window_extent(renderer)) for t in texts if t.get_visible() and t.get_text().strip()]
-
-
-def _check_readable(d):
-    for ax in d.fig.axes:
-        if ax.get_visible() and ax.get_xlabel() == "time [s]":
-            labels = [t for t in ax.get_xticklabels() if t.get_visible() and t.get_text()]
-            assert len(labels) >= 2, f"{d.name}: a panel lost its x tick labels"
-    boxes = _drawn_texts(d.fig)
-    for (t1, b1), (t2, b2) in itertools.combinations(boxes, 2):
-        assert not b1.overlaps(b2), f"{d.name}: '{t1.get_text()}' overlaps '{t2.get_text()}'"
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("run", ["stance_run", "walking_run"])
 def test_no_lost_tick_labels_and_no_overlapping_text(run, request):
@@ -111,7 +54,7 @@ def test_no_lost_tick_labels_and_no_overlapping_text(run, request):
     with style.applied():
         count = 0
         for count, d in enumerate(figures.draw_all(r), start=1):
-            _check_readable(d)
+            check_readable(d)
             plt.close(d.fig)
         assert count > 10
 
@@ -119,7 +62,7 @@ def test_no_lost_tick_labels_and_no_overlapping_text(run, request):
 @pytest.mark.slow
 def test_walking_figures_are_grouped_per_leg_and_muscle_group(walking_run):
     panels = {}
-    for d in figures.draw_all(read(walking_run), captions=False):
+    for d in figures.draw_all(read(walking_run)):
         panels[d.name] = len([ax for ax in d.fig.axes if ax.get_visible()])
         plt.close(d.fig)
     for side in ("left", "right"):

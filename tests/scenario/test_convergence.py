@@ -3,11 +3,14 @@ first-order convergence of non-iterative coupling with held inputs, the far smal
 interpolated (first-order-hold) inputs, and error-controlled steps reaching the accuracy of a
 fine fixed step with fewer communication steps."""
 
+import pandas as pd
 import pytest
+from tests.figure_checks import check_formats, check_readable
 
+from cosim import figure_style as style
 from cosim.cli import main
 from cosim.scenario import monolithic
-from cosim.scenario.convergence import with_simulation, cosimulate, errors, study
+from cosim.scenario.convergence import LegReference, with_simulation, cosimulate, errors, figure, study
 from cosim.scenario.loader import load_built
 from cosim.scenario.schema import AdaptiveSettings
 from tests.conftest import ROOT
@@ -64,11 +67,25 @@ def test_adaptive_steps_reach_fine_step_accuracy_with_fewer_steps():
     assert adaptive_steps < 0.8 * fixed_steps, (adaptive_steps, fixed_steps)  # measured 472 against 800
 
 
-def test_convergence_command_writes_table_and_plot(tmp_path, capsys):
+def test_convergence_command_writes_table_and_figure(tmp_path, capsys):
     out = tmp_path / "conv"
     assert main(["convergence", str(ROOT / "scenarios" / "stance.yaml"), "--stop-time", "0.02",
-                 "--steps", "0.004,0.002", "--algorithms", "jacobi,jacobi:1", "-o", str(out)]) == 0
-    assert (out / "convergence.csv").exists() and (out / "convergence.png").exists()
+                 "--steps", "0.004,0.002", "--algorithms", "jacobi:0,gauss_seidel",
+                 "--format", "png,pdf,svg", "--dpi", "60", "-o", str(out)]) == 0
     assert "observed_order" in capsys.readouterr().out
+    check_formats(out, ["convergence"])
+    captions = (out / "captions.md").read_text()
+    for value in ("scenario 'stance' (0 to 0.02 s)", "monolithic, scipy Radau rtol 1e-10", "h = 0.004, 0.002 s",
+                  "jacobi with extrapolation 0, gauss_seidel with extrapolation 1"):
+        assert value in captions, value
+    # the written table with an adaptive series added (its runs take a minute): caption and layout
+    table = pd.read_csv(out / "convergence.csv")
+    adaptive = table[table["algorithm"] == "jacobi"].assign(algorithm="jacobi adaptive", tolerance=[1e-3, 1e-4],
+                                                            step_s=float("nan"))
+    s = scenario("stance", 0.02)
+    with style.applied():
+        d = figure(pd.concat([table, adaptive], ignore_index=True), LegReference(s, 0.004, 1e-10), s)
+        assert "error-controlled steps at relative tolerances 0.001, 0.0001 (time base 0.002 s)" in d.caption
+        check_readable(d)
     assert main(["convergence", str(ROOT / "scenarios" / "stance.yaml"), "--algorithms", "jakobi"]) == 2  # argument mistake
     assert "jakobi is not one of jacobi, gauss_seidel" in capsys.readouterr().err

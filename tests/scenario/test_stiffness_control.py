@@ -5,6 +5,7 @@ import pytest
 
 from cosim.cli import main
 from tests.conftest import ROOT
+from tests.figure_checks import check_formats
 from tests.scenario.test_loader import GOOD, cli_error
 
 FOLDER = ROOT / "scenarios" / "stiffness_control"
@@ -22,7 +23,8 @@ def test_stiffness_control_needs_a_stance_leg_with_muscles(tmp_path, capsys):
 def test_stiffness_control_reduces_the_hip_deviation_at_an_energy_cost(tmp_path, capsys):
     out = tmp_path / "side"
     assert main(["side-by-side", str(FOLDER / "stance_push_off.yaml"), str(FOLDER / "stance_push_on.yaml"),
-                 "-o", str(out)]) == 0
+                 "-o", str(out), "--format", "png,pdf,svg", "--dpi", "60"]) == 0
+    check_formats(out, ["side_by_side"])
     table = pd.read_csv(out / "side_by_side.csv").set_index("scenario")
     off, on = table.loc["stance_push_stiffness_off"], table.loc["stance_push_stiffness_on"]
     assert on["peak_hip_deviation_m"] <= MARGIN * off["peak_hip_deviation_m"]

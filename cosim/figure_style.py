@@ -1,9 +1,12 @@
 """The one figure style of cosim: sizes, fonts, line roles and how figures are saved.
 
-Every figure (paper figures, generic signal plots, the animation's frames, the report's
-embedded SVGs) is drawn inside `applied()` and laid out by matplotlib's constrained layout,
-so labels never overlap and every panel keeps its own tick labels. Widths follow a
-two-column paper: `WIDTH` = 7.0 in (178 mm) for a full-width figure.
+Every figure (the run's paper figures and generic signal plots, the animation's frames, the
+report's embedded SVGs, the capacity, stiffness, convergence and comparison figures) is drawn
+inside `applied()` and laid out by matplotlib's constrained layout, so labels never overlap
+and every panel keeps its own tick labels; `write` saves figures with their captions in every
+format and lists the captions in ``captions.md``. Widths follow a two-column paper: `WIDTH` =
+7.0 in (178 mm) for a full-width figure. This module imports nothing of cosim, so that every
+package may use it.
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ from __future__ import annotations
 import contextlib
 import io
 import textwrap
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -54,6 +59,15 @@ THIRD = {"color": "tab:green", "lw": 0.9}
 EVENT = {"color": "0.45", "lw": 0.8, "ls": ":"}  # push on/off
 SLACK = {"color": "tab:red", "alpha": 0.12, "lw": 0}
 SERIES = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
+
+
+@dataclass
+class Drawn:
+    """A drawn figure: its file stem, the open matplotlib Figure and its caption."""
+
+    name: str
+    fig: object
+    caption: str
 
 
 @contextlib.contextmanager
@@ -104,3 +118,24 @@ def svg_bytes(fig) -> bytes:
     fig.savefig(buffer, format="svg")
     plt.close(fig)
     return buffer.getvalue()
+
+
+def write(draw: Callable[[], Iterable[Drawn]], folder: Path, formats=("png",), dpi: int = DEFAULT_DPI,
+          title: str = "", done: Callable[[], None] | None = None) -> list[Path]:
+    """Draw the figures (``draw()``, called in the style) and save each with its caption under
+    it as ``folder``/<name>.<format> for every format; list every caption in
+    ``folder``/captions.md under the heading ``title``; ``done()`` after each saved figure.
+    Returns the figure files."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written, captions = [], []
+    with applied():
+        for d in draw():
+            add_caption(d.fig, d.caption)
+            written += save(d.fig, folder / d.name, formats, dpi)
+            captions.append(f"- `{d.name}`: {d.caption}")
+            if done is not None:
+                done()
+    if captions:
+        (folder / "captions.md").write_text(f"# {title}\n\n" + "\n".join(captions) + "\n", encoding="utf-8")
+    return written
