@@ -25,10 +25,10 @@ class Lines:
     printing ``desc: n/total unit (p %), t s`` at most every ``interval`` s, and at the end
     (of a job shorter than ``interval`` only if ``final``)."""
 
-    def __init__(self, total: float | None, desc: str, unit: str, interval: float = LINE_INTERVAL,
+    def __init__(self, total: float | None, desc: str, unit: str, interval: float | None = None,
                  final: bool = False) -> None:
         self.total, self.desc, self.unit, self.n = total, desc, unit, 0
-        self._interval = interval
+        self._interval = LINE_INTERVAL if interval is None else interval
         self._start = self._last = time.monotonic()
         self._printed = None  # n of the last line printed
         self._closed = False

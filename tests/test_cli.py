@@ -4,6 +4,7 @@ every sub-command's help, convergence's default extrapolation, progress lines of
 
 import argparse
 import io
+import re
 from pathlib import Path
 
 import pytest
@@ -173,6 +174,20 @@ def test_progress_off_a_terminal_is_a_line_every_few_seconds(monkeypatch):
     lines.update(3)
     lines.close()
     assert stream.getvalue().splitlines() == ["job: 1/4 step (25 %), 0 s", "job: 4/4 step (100 %), 0 s"]
+
+
+def test_a_command_off_a_terminal_prints_progress_lines_and_none_with_q(monkeypatch, tmp_path, capsys):
+    """`cosim capacity` (a stance plan of 5 postures, 2 figures) with a line every update."""
+    monkeypatch.setattr(progress, "LINE_INTERVAL", 0.0)
+    argv = ["capacity", str(ROOT / "scenarios" / "stance.yaml"), "--every", "250", "-o", str(tmp_path / "cap")]
+    assert main(argv) == 0
+    lines = capsys.readouterr().err.splitlines()
+    expected = [f"capacity: {n}/5 posture ({20 * n} %)" for n in range(1, 6)] + [
+        "capacity: 1/2 figure (50 %)", "capacity: 2/2 figure (100 %)"]
+    assert [re.sub(r", \d+ s$", "", line) for line in lines] == expected
+    assert all(re.search(r", \d+ s$", line) for line in lines)
+    assert main([*argv, "-q"]) == 0
+    assert capsys.readouterr().err == ""
 
 
 @pytest.mark.parametrize("argv", [
