@@ -191,6 +191,20 @@ def test_a_command_off_a_terminal_prints_progress_lines_and_none_with_q(monkeypa
 
 
 @pytest.mark.parametrize("argv", [
+    ["plot", "results/stance.csv"], ["capacity", "scenarios/stance.yaml"], ["stiffness", "scenarios/stance.yaml"],
+    ["convergence", "scenarios/stance.yaml"], ["side-by-side", "scenarios/stance.yaml"],
+    ["actuations", "scenarios/sweeps/actuation_push.yaml"],
+])
+@pytest.mark.parametrize("option, message", [(["--format", "png,jpg"], "--format: jpg is not one of png, pdf, svg"),
+                                             (["--dpi", "0"], "--dpi must be positive, got 0")])
+def test_every_figure_command_checks_its_figure_options_first(argv, option, message, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main([argv[0], str(ROOT / argv[1]), "-o", str(out), *option]) == cli.EXIT_USAGE
+    assert capsys.readouterr().err == f"cosim {argv[0]}: error: {message}\n"
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", [
     ["plot", "results/stance.csv"], ["report", "results/stance.csv"], ["convergence", "scenarios/stance.yaml"],
     ["capacity", "scenarios/stance.yaml"], ["export", "scenarios/stance.yaml"],
 ])
