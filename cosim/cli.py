@@ -295,23 +295,22 @@ def _list_option(text: str, option: str, allowed: tuple[str, ...] | None = None)
 
 
 def _figure_options(parser: argparse.ArgumentParser) -> None:
-    """--format and --dpi of a command that writes figures (`cosim.figure_style`)."""
-    from cosim.figure_style import DEFAULT_DPI, FORMATS
-
-    parser.add_argument("--format", default="png",
-                        help=f"comma-separated figure formats among {','.join(FORMATS)} (default: png)")
-    parser.add_argument("--dpi", type=int, default=DEFAULT_DPI,
-                        help=f"resolution of PNG figures (default: {DEFAULT_DPI})")
+    """--format and --dpi of a command that writes figures (`cosim.figure_style`, which loads
+    matplotlib: imported when a command draws, not for every command line)."""
+    parser.add_argument("--format", default="png", help="comma-separated figure formats among png,pdf,svg "
+                                                        "(default: png)")
+    parser.add_argument("--dpi", type=int, default=None, help="resolution of PNG figures (default: 200)")
 
 
 def _figure_settings(args: argparse.Namespace) -> dict:
     """The checked --format and --dpi, as keywords (formats, dpi) of the figure writers."""
-    from cosim.figure_style import FORMATS
+    from cosim.figure_style import DEFAULT_DPI, FORMATS
 
     formats = _list_option(args.format, "--format", FORMATS)
-    if args.dpi <= 0:
-        raise OptionError(f"--dpi must be positive, got {args.dpi}")
-    return {"formats": formats, "dpi": args.dpi}
+    dpi = DEFAULT_DPI if args.dpi is None else args.dpi
+    if dpi <= 0:
+        raise OptionError(f"--dpi must be positive, got {dpi}")
+    return {"formats": formats, "dpi": dpi}
 
 
 def _plot(args: argparse.Namespace) -> int:

@@ -5,6 +5,8 @@ every sub-command's help, convergence's default extrapolation, progress lines of
 import argparse
 import io
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -188,6 +190,14 @@ def test_a_command_off_a_terminal_prints_progress_lines_and_none_with_q(monkeypa
     assert all(re.search(r", \d+ s$", line) for line in lines)
     assert main([*argv, "-q"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_the_command_line_loads_matplotlib_only_to_draw():
+    """Building the parser and a run's options import no plotting (about 1-2 s of start-up)."""
+    code = ("import sys; from cosim import cli; cli._parser().parse_args(['run', 'x.yaml']); "
+            "print('matplotlib' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "False"
 
 
 @pytest.mark.parametrize("argv", [
