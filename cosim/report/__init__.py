@@ -7,6 +7,8 @@ self-contained HTML report, all from a results CSV of `cosim run` and its sideca
 - `gait`: stick-figure geometry per frame (snapshots, animation, the report's player).
 - `animation`: `cosim animate` (GIF via Pillow, MP4 via imageio-ffmpeg's ffmpeg).
 - `html`: `cosim report`, one HTML file that opens offline.
+
+They are drawn and saved in `cosim.figure_style`, the style of every cosim figure.
 """
 
 from __future__ import annotations
