@@ -48,6 +48,8 @@ JOINTS = tuple(f"{j}_{leg}" for leg in LEGS for j in JOINT_NAMES)
 COORDINATES = ("x", "z", "pitch", *JOINTS)
 """Generalised coordinates q (m, m, rad, then the joints, rad)."""
 N_DOF = 9
+FRAME_SIZE = 5
+"""Columns of a body frame row: x, z (m), absolute angle (rad), its cosine and sine."""
 
 BODIES = ("slide_x", "slide_z", "trunk", "thigh_L", "shank_L", "foot_L", "thigh_R", "shank_R", "foot_R")
 """Body i is moved by coordinate i relative to its parent PARENT[i] (-1 = the world)."""
@@ -263,19 +265,20 @@ class BipedParameters:
 
 
 # -- float kernels ----------------------------------------------------------------------
-# p = BipedParameters.packed. Frames: origin (m) and absolute angle (rad) of every body,
-# frame[i] = (x, z, angle). Motion subspaces s[i] = (omega, v_x, v_z) of coordinate i about
+# p = BipedParameters.packed. Frames: origin (m), absolute angle (rad) and its cosine and
+# sine of every body, frame[i] = (x, z, angle, cos, sin) (FRAME_SIZE columns). Motion subspaces s[i] = (omega, v_x, v_z) of coordinate i about
 # the world origin. Spatial inertia about the origin of a body of mass m, centre c, inertia
 # I_c: [[I_c + m |c|^2, -m c_z, m c_x], [-m c_z, m, 0], [m c_x, 0, m]].
 
 
 @kernel
 def _frames(p: np.ndarray, q: np.ndarray, frame: np.ndarray, s: np.ndarray) -> None:
-    """Body frames (9 x 3: x, z, angle) and motion subspaces (9 x 3) at q."""
+    """Body frames (9 x FRAME_SIZE: x, z, angle, cos angle, sin angle) and motion subspaces
+    (9 x 3) at q."""
     for i in range(N_DOF):
         j = PARENT[i]
-        px, pz, pa = (0.0, 0.0, 0.0) if j < 0 else (frame[j, 0], frame[j, 1], frame[j, 2])
-        c, sn = math.cos(pa), math.sin(pa)
+        px, pz, pa, c, sn = (0.0, 0.0, 0.0, 1.0, 0.0) if j < 0 else (
+            frame[j, 0], frame[j, 1], frame[j, 2], frame[j, 3], frame[j, 4])
         lx, lz = p[JOINT_X + i], p[JOINT_Z + i]
         kind = JOINT_TYPE[i]
         if kind == SLIDE_X:
@@ -291,12 +294,13 @@ def _frames(p: np.ndarray, q: np.ndarray, frame: np.ndarray, s: np.ndarray) -> N
             frame[i, 2] = pa + p[JOINT_OFFSET + i]
             s[i, 0] = 0.0
             s[i, 1], s[i, 2] = (c, sn) if kind == SLIDE_X else (-sn, c)
+        frame[i, 3], frame[i, 4] = math.cos(frame[i, 2]), math.sin(frame[i, 2])
 
 
 @kernel
 def _local_to_world(frame: np.ndarray, body: int, lx: float, lz: float) -> tuple[float, float]:
     """World position (m) of the point (lx, lz) of `body`'s frame."""
-    c, s = math.cos(frame[body, 2]), math.sin(frame[body, 2])
+    c, s = frame[body, 3], frame[body, 4]
     return frame[body, 0] + c * lx - s * lz, frame[body, 1] + s * lx + c * lz
 
 
@@ -447,7 +451,7 @@ def _state(q) -> np.ndarray:
 
 
 def _kinematics(p: BipedParameters, q) -> tuple[np.ndarray, np.ndarray]:
-    frame, s = np.empty((N_DOF, 3)), np.empty((N_DOF, 3))
+    frame, s = np.empty((N_DOF, FRAME_SIZE)), np.empty((N_DOF, 3))
     _frames(p.packed, _state(q), frame, s)
     return frame, s
 

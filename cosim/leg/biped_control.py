@@ -43,10 +43,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
-from .biped import GRAVITY, POINT_INDEX, _bias_forces, _frames, _mass_matrix, _point, _point_bias_acceleration, _point_jacobian, BipedParameters
+from .biped import FRAME_SIZE, GRAVITY, POINT_INDEX, _bias_forces, _frames, _mass_matrix, _point, _point_bias_acceleration, _point_jacobian, BipedParameters
 from .distribution import A3, PINV3, PRETENSION3, R3, DistributionParameters, _split3, distributor3
 from .jit import kernel
 from .kinematics import A_LENGTH, B_LENGTH, Phase, UnreachableError, _joint_reference, _reachable, chain, unreachable
@@ -176,6 +177,7 @@ class BipedController:
         available = tuple(all(m in control.muscles for m in pair) for pair in pairs)
         self._distribution = distributor3(biped.leg, control.distribution, available)
         self._M = moment_arms(biped.leg.r)
+        self._work = np.zeros(WORKSPACE.size)
         self.state = np.zeros(STATE.size)
         c = control.stance_offset
         self.state[LIFT_OFF_X] = -gait.step_length - c
@@ -217,7 +219,7 @@ class BipedController:
         (layout LEG) under the known force (N) on the hip. Switches steps on contact."""
         _commands(self.biped.packed, self._chains, self.gait.packed, self._gains, self.control.muscle.packed,
                   self._distribution, self._M, self.state, t, q, qd, float(normal_force[0]), float(normal_force[1]),
-                  float(known_force[0]), float(known_force[1]), robot, legs)
+                  float(known_force[0]), float(known_force[1]), robot, legs, self._work)
 
 
 # -- kernels ---------------------------------------------------------------------------------
@@ -280,107 +282,166 @@ def _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot) -> No
 
 
 @kernel
-def _solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x with A x = b for a 3x3 A (Cramer's rule)."""
-    c0 = (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1], A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2], A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
-    det = A[0, 0] * c0[0] + A[0, 1] * c0[1] + A[0, 2] * c0[2]
-    x = np.empty(3)
-    for i in range(3):
-        B = A.copy()
-        B[:, i] = b
-        x[i] = (B[0, 0] * (B[1, 1] * B[2, 2] - B[1, 2] * B[2, 1]) - B[0, 1] * (B[1, 0] * B[2, 2] - B[1, 2] * B[2, 0])
-                + B[0, 2] * (B[1, 0] * B[2, 1] - B[1, 1] * B[2, 0])) / det
-    return x
+def _det3(a00, a01, a02, a10, a11, a12, a20, a21, a22) -> float:
+    """Determinant of a 3x3 matrix (expansion along the first row)."""
+    return a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
 
 
 @kernel
-def _foot_constraint(p, frame, s, qd, leg, Jc, bc) -> None:
-    """Rows of J_c (3 x 9) and Jdot_c qd (3) holding `leg`'s foot: ankle position, foot angle."""
+def _solve3(A: np.ndarray, b0: float, b1: float, b2: float, x: np.ndarray) -> None:
+    """x (3) with A x = b for a 3x3 A (Cramer's rule)."""
+    det = (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]) + A[0, 1] * (A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2])
+           + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+    x[0] = _det3(b0, A[0, 1], A[0, 2], b1, A[1, 1], A[1, 2], b2, A[2, 1], A[2, 2]) / det
+    x[1] = _det3(A[0, 0], b0, A[0, 2], A[1, 0], b1, A[1, 2], A[2, 0], b2, A[2, 2]) / det
+    x[2] = _det3(A[0, 0], A[0, 1], b0, A[1, 0], A[1, 1], b1, A[2, 0], A[2, 1], b2) / det
+
+
+class _Workspace(NamedTuple):
+    """Views of the controller's float scratch buffer (layout `WORKSPACE`), reused by every
+    evaluation of the computed torque: body frames and motion subspaces, body accelerations,
+    M, h, the held feet's J_c and Jdot_c qd, one point Jacobian, qdd, the residual r = M qdd
+    + h - J_hip^T F, the 3x3 system of the feet's wrenches, its right side and solution, and
+    the wrenches and torques of the shifted hip acceleration (CoP limit)."""
+
+    frame: np.ndarray
+    s: np.ndarray
+    acc: np.ndarray
+    M: np.ndarray
+    h: np.ndarray
+    Jc: np.ndarray
+    bc: np.ndarray
+    J: np.ndarray
+    qdd: np.ndarray
+    r: np.ndarray
+    A: np.ndarray
+    x: np.ndarray
+    shifted: np.ndarray
+    lam1: np.ndarray
+    tau1: np.ndarray
+
+
+_SHAPES = {"frame": (9, FRAME_SIZE), "s": (9, 3), "acc": (9, 3), "M": (9, 9), "h": (9,), "Jc": (6, 9), "bc": (6,),
+           "J": (2, 9), "qdd": (9,), "r": (9,), "A": (3, 3), "x": (3,), "shifted": (3,), "lam1": (6,), "tau1": (6,)}
+WORKSPACE = Layout([Field(name, "mixed", size=int(np.prod(shape))) for name, shape in _SHAPES.items()])
+"""Layout of the controller's scratch buffer (`_Workspace`)."""
+_AT = {name: WORKSPACE.offset(name) for name in _SHAPES}
+W_FRAME, W_S, W_ACC, W_M, W_H, W_JC, W_BC, W_J, W_QDD, W_R, W_A, W_X, W_SHIFTED, W_LAM1, W_TAU1 = _AT.values()
+
+
+@kernel
+def _views(work: np.ndarray) -> _Workspace:
+    """The workspace's arrays as views of `work` (layout WORKSPACE)."""
+    return _Workspace(work[W_FRAME:W_FRAME + 9 * FRAME_SIZE].reshape((9, FRAME_SIZE)), work[W_S:W_S + 27].reshape((9, 3)),
+                      work[W_ACC:W_ACC + 27].reshape((9, 3)), work[W_M:W_M + 81].reshape((9, 9)), work[W_H:W_H + 9],
+                      work[W_JC:W_JC + 54].reshape((6, 9)), work[W_BC:W_BC + 6], work[W_J:W_J + 18].reshape((2, 9)),
+                      work[W_QDD:W_QDD + 9], work[W_R:W_R + 9], work[W_A:W_A + 9].reshape((3, 3)), work[W_X:W_X + 3],
+                      work[W_SHIFTED:W_SHIFTED + 3], work[W_LAM1:W_LAM1 + 6], work[W_TAU1:W_TAU1 + 6])
+
+
+@kernel
+def _foot_constraint(p, frame, s, qd, leg, J, Jc, bc) -> None:
+    """Rows of J_c (3 x 9) and Jdot_c qd (3) holding `leg`'s foot: ankle position, foot angle
+    (J: scratch for the ankle's point Jacobian)."""
     k = ANKLES[leg]
-    Ja = np.empty((2, 9))
-    _point_jacobian(p, frame, s, k, Ja)
-    Jc[:, :] = 0.0
-    Jc[0:2] = Ja
+    _point_jacobian(p, frame, s, k, J)
     j = 3 + 3 * leg
+    for c in range(9):
+        Jc[0, c], Jc[1, c], Jc[2, c] = J[0, c], J[1, c], 0.0
     Jc[2, 2] = Jc[2, j] = Jc[2, j + 1] = Jc[2, j + 2] = -1.0  # foot angle pi/2 - pitch - hip - knee - ankle
     bc[0], bc[1] = _point_bias_acceleration(p, frame, s, qd, k)
     bc[2] = 0.0
 
 
 @kernel
-def _constrained(M, h, Jc, bc, stance, w_trail, qdd_base, qdd_swing, fx, fz, qdd, lam, tau) -> None:
-    """Feet-fixed inverse dynamics. Jc, bc: rows 0-2 the stance foot, 3-5 the other one.
-    qdd (9) from the base accelerations and J_c qdd = -bc of every held foot (the other leg
-    takes qdd_swing in single support, w_trail = 0); lam (6: stance foot, other foot) from
-    the base rows of M qdd + h = S^T tau + J_c^T lam + J_hip^T (fx, fz), split in double
-    support by the weighted least norm with weights (1 - w_trail, w_trail); tau (6) from
-    the joint rows."""
-    qdd[:] = 0.0
-    qdd[0:3] = qdd_base
+def _constrained(w, stance, w_trail, qdd_base, qdd_swing, fx, fz, lam, tau) -> None:
+    """Feet-fixed inverse dynamics on the workspace's M, h, J_c (rows 0-2 the stance foot,
+    3-5 the other one) and Jdot_c qd. qdd (9, into w.qdd) from the base accelerations and
+    J_c qdd = -Jdot_c qd of every held foot (the other leg takes qdd_swing in single support,
+    w_trail = 0); lam (6: stance foot, other foot) from the base rows of M qdd + h = S^T tau
+    + J_c^T lam + J_hip^T (fx, fz), split in double support by the weighted least norm with
+    weights (1 - w_trail, w_trail); tau (6) from the joint rows."""
+    Jc, bc, qdd, r, A, x = w.Jc, w.bc, w.qdd, w.r, w.A, w.x
+    qdd[0], qdd[1], qdd[2] = qdd_base[0], qdd_base[1], qdd_base[2]
     double = w_trail > 0.0
-    for foot in range(2 if double else 1):
+    for foot in range(2):
         leg = stance if foot == 0 else 1 - stance
         j = 3 + 3 * leg
-        rows = Jc[3 * foot:3 * foot + 3]
-        qdd[j:j + 3] = _solve3(np.ascontiguousarray(rows[:, j:j + 3]), -bc[3 * foot:3 * foot + 3] - rows[:, 0:3] @ qdd_base)
-    if not double:
-        j = 3 + 3 * (1 - stance)
-        qdd[j:j + 3] = qdd_swing
-    r = M @ qdd + h
+        if foot == 1 and not double:
+            qdd[j], qdd[j + 1], qdd[j + 2] = qdd_swing[0], qdd_swing[1], qdd_swing[2]
+            continue
+        for i in range(3):  # J_c,joints qdd_joints = -Jdot_c qd - J_c,base qdd_base
+            row = 3 * foot + i
+            A[i, 0], A[i, 1], A[i, 2] = Jc[row, j], Jc[row, j + 1], Jc[row, j + 2]
+            x[i] = -bc[row] - (Jc[row, 0] * qdd_base[0] + Jc[row, 1] * qdd_base[1] + Jc[row, 2] * qdd_base[2])
+        _solve3(A, x[0], x[1], x[2], qdd[j:j + 3])
+    for i in range(9):
+        acc = 0.0
+        for c in range(9):
+            acc += w.M[i, c] * qdd[c]
+        r[i] = acc + w.h[i]
     r[0] -= fx
     r[1] -= fz
-    lam[:] = 0.0
-    if double:  # lam = W A^T (A W A^T)^-1 r_b, A = J_c,base^T (3 x 6)
-        A = np.ascontiguousarray(Jc[:, 0:3].T)
-        w = np.empty(6)
-        w[0:3], w[3:6] = max(1.0 - w_trail, 1e-6), max(w_trail, 1e-6)
-        AW = A * w
-        lam[:] = AW.T @ _solve3(AW @ A.T, r[0:3])
+    if double:  # lam = W B^T (B W B^T)^-1 r_b, B = J_c,base^T (3 x 6), W = diag(weights)
+        w_stance, w_other = max(1.0 - w_trail, 1e-6), max(w_trail, 1e-6)
+        for a in range(3):
+            for b in range(3):
+                acc = 0.0
+                for k in range(6):
+                    acc += Jc[k, a] * (w_stance if k < 3 else w_other) * Jc[k, b]
+                A[a, b] = acc
+        _solve3(A, r[0], r[1], r[2], x)
+        for k in range(6):
+            wk = w_stance if k < 3 else w_other
+            lam[k] = Jc[k, 0] * wk * x[0] + Jc[k, 1] * wk * x[1] + Jc[k, 2] * wk * x[2]
     else:
-        lam[0:3] = _solve3(np.ascontiguousarray(Jc[0:3, 0:3].T), r[0:3])
-    tau[:] = r[3:] - Jc[:, 3:].T @ lam
+        for a in range(3):
+            for b in range(3):
+                A[a, b] = Jc[b, a]
+        _solve3(A, r[0], r[1], r[2], lam)
+        lam[3], lam[4], lam[5] = 0.0, 0.0, 0.0
+    for i in range(6):
+        acc = 0.0
+        for k in range(6):
+            acc += Jc[k, 3 + i] * lam[k]
+        tau[i] = r[3 + i] - acc
 
 
 @kernel
-def _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz, tau, lam, limit):
+def _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz, tau, lam, limit, w):
     """Joint torques tau (6, N m) and the feet's ground wrenches lam (6: stance foot, other
     foot, each (F_x, F_z, couple) at the ankle) for the desired base and swing
-    accelerations, single (w_trail = 0) or double support. With `limit` (single support),
-    the hip's horizontal acceleration is moved (least) so that the predicted CoP stays
-    `cop_margin` inside the sole and |F_x| <= friction F_z. Returns (net CoP x (m), 1.0 if
-    limited else 0.0)."""
-    frame, s = np.empty((9, 3)), np.empty((9, 3))
+    accelerations, single (w_trail = 0) or double support; w: scratch (`_views`). With `limit` (single support), the hip's horizontal acceleration is moved
+    (least) so that the predicted CoP stays `cop_margin` inside the sole and |F_x| <=
+    friction F_z. Returns (net CoP x (m), 1.0 if limited else 0.0)."""
+    frame, s = w.frame, w.s
     _frames(p, q, frame, s)
-    M, h, acc = np.zeros((9, 9)), np.empty(9), np.empty((9, 3))
-    _mass_matrix(p, frame, s, M)
-    _bias_forces(p, frame, s, qd, p[GRAVITY], acc, h)
-    Jc, bc = np.zeros((6, 9)), np.zeros(6)
-    _foot_constraint(p, frame, s, qd, stance, Jc[0:3], bc[0:3])
-    _foot_constraint(p, frame, s, qd, 1 - stance, Jc[3:6], bc[3:6])
+    _mass_matrix(p, frame, s, w.M)
+    _bias_forces(p, frame, s, qd, p[GRAVITY], w.acc, w.h)
+    _foot_constraint(p, frame, s, qd, stance, w.J, w.Jc[0:3], w.bc[0:3])
+    _foot_constraint(p, frame, s, qd, 1 - stance, w.J, w.Jc[3:6], w.bc[3:6])
     xa, za = _point(p, frame, ANKLES[stance])
-    qdd = np.empty(9)
-    _constrained(M, h, Jc, bc, stance, w_trail, qdd_base, qdd_swing, fx, fz, qdd, lam, tau)
+    _constrained(w, stance, w_trail, qdd_base, qdd_swing, fx, fz, lam, tau)
     limited = 0.0
     if limit and w_trail == 0.0:
         heel = _point(p, frame, HEEL_L if stance == 0 else HEEL_R)[0] + k_[COP_MARGIN]
         toe = _point(p, frame, TOE_L if stance == 0 else TOE_R)[0] - k_[COP_MARGIN]
-        lam1, tau1 = np.empty(6), np.empty(6)
-        shifted = qdd_base.copy()
-        shifted[0] += 1.0
-        _constrained(M, h, Jc, bc, stance, 0.0, shifted, qdd_swing, fx, fz, qdd, lam1, tau1)
-        dl = lam1 - lam
+        lam1, shifted = w.lam1, w.shifted
+        shifted[0], shifted[1], shifted[2] = qdd_base[0] + 1.0, qdd_base[1], qdd_base[2]
+        _constrained(w, stance, 0.0, shifted, qdd_swing, fx, fz, lam1, w.tau1)
         mu = k_[FRICTION]
         lo, hi = -math.inf, math.inf
         # each constraint a0 + a1 u <= 0 on the change u of the horizontal acceleration
         for which in range(4):
+            d0, d1, d2 = lam1[0] - lam[0], lam1[1] - lam[1], lam1[2] - lam[2]
             if which == 0:  # CoP <= toe
-                a0, a1 = lam[2] - za * lam[0] - (toe - xa) * lam[1], dl[2] - za * dl[0] - (toe - xa) * dl[1]
+                a0, a1 = lam[2] - za * lam[0] - (toe - xa) * lam[1], d2 - za * d0 - (toe - xa) * d1
             elif which == 1:  # CoP >= heel
-                a0, a1 = -(lam[2] - za * lam[0] - (heel - xa) * lam[1]), -(dl[2] - za * dl[0] - (heel - xa) * dl[1])
+                a0, a1 = -(lam[2] - za * lam[0] - (heel - xa) * lam[1]), -(d2 - za * d0 - (heel - xa) * d1)
             elif which == 2:  # F_x <= mu F_z
-                a0, a1 = lam[0] - mu * lam[1], dl[0] - mu * dl[1]
+                a0, a1 = lam[0] - mu * lam[1], d0 - mu * d1
             else:  # -F_x <= mu F_z
-                a0, a1 = -lam[0] - mu * lam[1], -dl[0] - mu * dl[1]
+                a0, a1 = -lam[0] - mu * lam[1], -d0 - mu * d1
             lo_new, hi_new = lo, hi
             if a1 > 1e-12:
                 hi_new = min(hi, -a0 / a1)
@@ -392,7 +453,7 @@ def _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz,
         if u != 0.0:
             limited = 1.0
             shifted[0] = qdd_base[0] + u
-            _constrained(M, h, Jc, bc, stance, 0.0, shifted, qdd_swing, fx, fz, qdd, lam, tau)
+            _constrained(w, stance, 0.0, shifted, qdd_swing, fx, fz, lam, tau)
     moment, vertical = 0.0, 0.0
     for foot in range(2):
         xf, zf = _point(p, frame, ANKLES[stance if foot == 0 else 1 - stance])
@@ -404,31 +465,33 @@ def _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz,
 
 
 @kernel
-def _feedforward_forces(p, chains, g, k_, d, state, t, ankle_x, ankle_z, stance, fx, fz, forces) -> None:
+def _feedforward_forces(p, chains, g, k_, d, state, t, ankle_x, ankle_z, stance, fx, fz, forces, w) -> None:
     """Muscle forces (N, 2 x 9) of the plan alone at time t (s): computed torque at the
-    desired state and accelerations, no feedback, no CoP limit."""
+    desired state and accelerations, no feedback, no CoP limit (w: scratch, `_views`)."""
     q, qd, qdd, robot = np.empty(9), np.empty(9), np.empty(9), np.empty(ROBOT_SIZE)
     _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot)
     w_trail = _timing(g, k_, state, t)[2]
     tau, lam, T = np.empty(6), np.empty(6), np.empty(5)
     sw = 3 + 3 * (1 - stance)
-    _computed_torque(p, k_, q, qd, stance, w_trail, qdd[0:3].copy(), qdd[sw:sw + 3].copy(), fx, fz, tau, lam, False)
+    _computed_torque(p, k_, q, qd, stance, w_trail, qdd[0:3], qdd[sw:sw + 3], fx, fz, tau, lam, False, w)
     for leg in range(2):
         _split3(d, tau[3 * leg], tau[3 * leg + 1], tau[3 * leg + 2], T)
         _forces(T, d[R3], d[PRETENSION3:], forces[leg])
 
 
 @kernel
-def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, fz, robot, legs) -> None:
+def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, fz, robot, legs, work) -> None:
     """Every output of one control step (module docstring) into robot (ROBOT) and legs
-    (2 x LEG); steps switch on contact first (state, layout STATE)."""
+    (2 x LEG); steps switch on contact first (state, layout STATE); work: scratch
+    (layout WORKSPACE)."""
+    w = _views(work)
     L = g[STEP_LENGTH]
     stance = int(state[STANCE])
     swing = 1 - stance
     k = int(state[STEP])
     progress = _timing(g, k_, state, t)[3]
     normal = n_right if swing == 1 else n_left
-    frame, s = np.empty((9, 3)), np.empty((9, 3))
+    frame, s = np.empty((9, FRAME_SIZE)), np.empty((9, 3))
     _frames(p, q, frame, s)
     landed = (progress > 0.5 and normal > k_[TOUCHDOWN]) or (progress >= 1.0 and normal > 0.0)
     if state[DOUBLE] == 0.0 and k < g[N_STEPS] - 1 and landed:  # touchdown: loaded after mid-swing, or down when due
@@ -461,7 +524,7 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
     for i in range(3):
         qdd_swing[i] = qdd_d[sw + i] + k_[KP_JOINT] * (q_d[sw + i] - q[sw + i]) + k_[KD_JOINT] * (qd_d[sw + i] - qd[sw + i])
     tau, lam = np.empty(6), np.empty(6)
-    cop, limited = _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz, tau, lam, True)
+    cop, limited = _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz, tau, lam, True, w)
     for leg in range(2):  # a held foot rolled on the compliant contact is turned back flat by its ankle
         if leg == stance or w_trail > 0.0:  # (the model's feet cannot roll: this is not in its prediction)
             j = 3 + 3 * leg
@@ -474,8 +537,8 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
     robot[DOUBLE_OUT] = 1.0 if w_trail > 0.0 else 0.0
     dt = k_[RATE_STEP]
     ahead, behind = np.empty((2, 9)), np.empty((2, 9))
-    _feedforward_forces(p, chains, g, k_, d, state, t + dt, ankle_x, ankle_z, stance, fx, fz, ahead)
-    _feedforward_forces(p, chains, g, k_, d, state, t - dt, ankle_x, ankle_z, stance, fx, fz, behind)
+    _feedforward_forces(p, chains, g, k_, d, state, t + dt, ankle_x, ankle_z, stance, fx, fz, ahead, w)
+    _feedforward_forces(p, chains, g, k_, d, state, t - dt, ankle_x, ankle_z, stance, fx, fz, behind, w)
     A = d[A3:PINV3].reshape(3, 5)
     for leg in range(2):
         row = legs[leg]

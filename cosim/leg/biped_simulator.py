@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .biped import (
-    COORDINATES, CONTACT_POINTS, GRAVITY, JOINTS, N_DOF, POINT_INDEX, POINTS, BipedParameters,
+    COORDINATES, CONTACT_POINTS, FRAME_SIZE, GRAVITY, JOINTS, N_DOF, POINT_INDEX, POINTS, BipedParameters,
     _bias_forces, _energy, _frames, _mass_matrix, _point, _point_jacobian,
 )
 from .contact import _contact_force, _limit_torque, _stored_energy
@@ -158,7 +158,7 @@ class _Workspace(NamedTuple):
     pivot: np.ndarray
 
 
-_SHAPES = {"frame": (N_DOF, 3), "s": (N_DOF, 3), "acc": (N_DOF, 3), "M": (N_DOF, N_DOF), "D": (N_DOF, N_DOF),
+_SHAPES = {"frame": (N_DOF, FRAME_SIZE), "s": (N_DOF, 3), "acc": (N_DOF, 3), "M": (N_DOF, N_DOF), "D": (N_DOF, N_DOF),
            "K": (N_DOF, N_DOF), "A": (N_DOF, N_DOF), "bias": (N_DOF,), "f": (N_DOF,), "J": (2, N_DOF),
            "k": (4, 2 * N_DOF)}
 WORKSPACE = Layout([Field(name, "mixed", size=int(np.prod(shape))) for name, shape in _SHAPES.items()])
@@ -174,7 +174,7 @@ SQUARE = N_DOF * N_DOF
 def _views(work: np.ndarray, pivot: np.ndarray) -> _Workspace:
     """The workspace's arrays as views of `work` (layout WORKSPACE)."""
     n, sq = N_DOF, SQUARE
-    return _Workspace(work[W_FRAME:W_FRAME + 3 * n].reshape((n, 3)), work[W_S:W_S + 3 * n].reshape((n, 3)),
+    return _Workspace(work[W_FRAME:W_FRAME + FRAME_SIZE * n].reshape((n, FRAME_SIZE)), work[W_S:W_S + 3 * n].reshape((n, 3)),
                       work[W_ACC:W_ACC + 3 * n].reshape((n, 3)), work[W_M:W_M + sq].reshape((n, n)),
                       work[W_D:W_D + sq].reshape((n, n)), work[W_K:W_K + sq].reshape((n, n)),
                       work[W_A:W_A + sq].reshape((n, n)), work[W_BIAS:W_BIAS + n], work[W_F:W_F + n],

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .biped import PARAMETERS, BipedParameters, CONTACT_POINTS, N_DOF, _frames, _point
+from .biped import FRAME_SIZE, PARAMETERS, BipedParameters, CONTACT_POINTS, N_DOF, _frames, _point
 from .jit import kernel
 
 K_CONTACT = PARAMETERS.offset("contact_stiffness")
@@ -98,6 +98,6 @@ def limit_torque(p: BipedParameters, joint: int, q: float, qd: float) -> float:
 def stored_energy(p: BipedParameters, q) -> float:
     """Elastic energy (J) stored in the ground contacts and the end stops at q."""
     q = np.ascontiguousarray(q, dtype=float)
-    frame, s = np.empty((N_DOF, 3)), np.empty((N_DOF, 3))
+    frame, s = np.empty((N_DOF, FRAME_SIZE)), np.empty((N_DOF, 3))
     _frames(p.packed, q, frame, s)
     return float(_stored_energy(p.packed, frame, q))

@@ -328,10 +328,10 @@ def distribute3(tau: np.ndarray, params: LegParameters, dp: DistributionParamete
 
 @kernel
 def _inside(d: np.ndarray, t_mn: np.ndarray, s0: float, s1: float) -> bool:
-    N, lb, ub = d[NULL3:LB3], d[LB3:UB3], d[UB3:PRETENSION3]
+    """Whether T_mn + N s lies within the bounds (to 1e-9 N m)."""
     for i in range(5):
-        v = t_mn[i] + N[2 * i] * s0 + N[2 * i + 1] * s1
-        if v < lb[i] - 1e-9 or v > ub[i] + 1e-9:
+        v = t_mn[i] + d[NULL3 + 2 * i] * s0 + d[NULL3 + 2 * i + 1] * s1
+        if v < d[LB3 + i] - 1e-9 or v > d[UB3 + i] + 1e-9:
             return False
     return True
 

@@ -57,7 +57,9 @@ from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TO
 from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
-from .biped import JOINT_NAMES, SIDES, BipedComponent, biped_default_outputs
+from cosim.leg.params import JOINT_NAMES
+
+from .biped import SIDES, BipedComponent, biped_default_outputs
 from .numerics import numerical_warnings
 from .quantities import UnitMismatch, magnitude, pint_unit
 from .schema import GAIN_SI, Scenario

@@ -8,7 +8,7 @@ import pytest
 
 from cosim.leg import OBSERVATION, BipedControlParameters, BipedController, BipedParameters, BipedSimulator, GaitParameters
 from cosim.leg.biped import bias_forces, foot_angle_jacobian, mass_matrix, point_bias_acceleration, point_jacobian
-from cosim.leg.biped_control import LEG, ROBOT, STATE, _computed_torque, _desired
+from cosim.leg.biped_control import LEG, ROBOT, STATE, _computed_torque, _desired, _views
 
 P = BipedParameters()
 RNG = np.random.default_rng(3)
@@ -44,7 +44,7 @@ def test_computed_torque_gives_the_asked_accelerations_with_the_feet_fixed(stanc
         qdd_base, qdd_swing, force = RNG.normal(size=3), RNG.normal(size=3), RNG.normal(scale=10, size=2)
         tau, lam = np.zeros(6), np.zeros(6)
         _computed_torque(P.packed, ctl._gains, q, qd, stance, w_trail, qdd_base, qdd_swing, force[0], force[1],
-                         tau, lam, False)
+                         tau, lam, False, _views(ctl._work))
         Jc, bc = held_feet(q, qd, feet)
         generalised = S.T @ tau + Jc.T @ lam[:3 * len(feet)] + np.r_[force, np.zeros(7)] - bias_forces(P, q, qd)
         qdd = np.linalg.solve(mass_matrix(P, q), generalised)

@@ -1,0 +1,155 @@
+"""The biped walk as one co-simulation component's arithmetic: the plant (`biped_simulator`)
+moved by the muscle forces and its controller (`biped_control`), one compiled call per
+communication step.
+
+The component's values are the layouts of `blocks` one after another (per side: left, then
+right): the external hip force and the muscle forces (inputs), then the body row, the
+plant's observation, the controller's robot row, per side the leg's body row and its
+command row (outputs). `BipedWalk.step` reads the inputs, advances the plant with the joint
+torques tau = M f of the forces held over the step and the hip force, and writes every
+output at the step's end: the joint-side muscle displacements M^T q and rates M^T qd
+(`muscles._joint_side`, the sum the controller's cable references use), tau, the knee and
+ankle points, the controller's commands for the next step and the hip's distance from its
+plan.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .biped import POINT_INDEX, _point
+from .biped_control import LEG, ROBOT, BipedController, _commands
+from .biped_simulator import METHODS, OBSERVATION, BipedSimulator, _advance, _observe, _views
+from .jit import kernel
+from .layout import Field, Layout
+from .muscles import MUSCLES, _joint_side
+from .params import JOINT_NAMES
+
+SIDES = ("left", "right")
+"""Leg 0 and leg 1, the prefixes of their per-side values."""
+
+INPUTS = Layout([Field("F_ext_x", "N"), Field("F_ext_z", "N")])
+"""The external force on the hip (world)."""
+BODY = Layout([Field("hip_x", "m"), Field("hip_z", "m"), Field("hip_vx", "m/s"), Field("hip_vz", "m/s"),
+               Field("pitch_rate", "rad/s"), Field("F_known_x", "N"), Field("F_known_z", "N"),
+               Field("hip_deviation", "m", description="distance of the hip from the controller's plan")])
+"""The body row: hip position and velocity (world), trunk pitch rate, the known (compensated)
+force and the hip's distance from the plan."""
+LEG_BODY = Layout([
+    *[Field(f"q_{j}", "rad") for j in JOINT_NAMES], *[Field(f"qd_{j}", "rad/s") for j in JOINT_NAMES],
+    Field("x_joint", "m", labels=MUSCLES), Field("v_joint", "m/s", labels=MUSCLES),
+    *[Field(f"tau_{j}_muscles", "N.m", description="joint torque of the muscle forces") for j in JOINT_NAMES],
+    Field("knee_x", "m"), Field("knee_z", "m"), Field("ankle_x", "m"), Field("ankle_z", "m"),
+])
+"""One leg's body row: joint angles and rates, joint-side muscle displacements and rates,
+the muscle forces' joint torques, knee and ankle (world)."""
+
+HIP_X, HIP_VX, PITCH_RATE, F_KNOWN, HIP_DEVIATION = (BODY.offset(n) for n in (
+    "hip_x", "hip_vx", "pitch_rate", "F_known_x", "hip_deviation"))
+Q, QD, X_JOINT, V_JOINT, TAU_MUSCLES, KNEE, ANKLE = (LEG_BODY.offset(n) for n in (
+    "q_hip", "qd_hip", "x_joint", "v_joint", "tau_hip_muscles", "knee_x", "ankle_x"))
+HIP_PLANNED, O_FZ = ROBOT.offset("hip_x_planned"), OBSERVATION.offset("fz")
+LEG_BODY_SIZE, LEG_SIZE = LEG_BODY.size, LEG.size
+KNEES = (POINT_INDEX["knee_L"], POINT_INDEX["knee_R"])
+ANKLES = (POINT_INDEX["ankle_L"], POINT_INDEX["ankle_R"])
+INPUT_BLOCKS = ("inputs", "forces")
+"""The blocks a step reads; it writes the others."""
+
+
+def blocks(muscles: tuple[str, ...]) -> tuple[tuple[str, Layout, bool], ...]:
+    """(name, layout, per side) of the values in order, for legs with `muscles`."""
+    forces = Layout([Field("f", "N", labels=muscles, description="muscle force on the joint side")])
+    return (("inputs", INPUTS, False), ("forces", forces, True), ("body", BODY, False),
+            ("observation", OBSERVATION, False), ("robot", ROBOT, False), ("leg_body", LEG_BODY, True),
+            ("legs", LEG, True))
+
+
+def block_offsets(muscles: tuple[str, ...]) -> dict[str, int]:
+    """Start of each block (by name) in the values."""
+    out, at = {}, 0
+    for name, layout, per_side in blocks(muscles):
+        out[name] = at
+        at += layout.size * (2 if per_side else 1)
+    return out
+
+
+class BipedWalk:
+    """The plant and its controller writing into `values` (the layouts of `blocks` for legs
+    with `muscles`, one after another): `publish` at the start, `step` for each
+    communication step. The plant and the controller keep their own state (`simulator.y`,
+    `controller.state`)."""
+
+    def __init__(self, simulator: BipedSimulator, controller: BipedController, muscles: tuple[str, ...],
+                 values: np.ndarray) -> None:
+        self.simulator, self.controller = simulator, controller
+        at = block_offsets(muscles)
+        self.offsets = at
+        self._at = np.array([at[name] for name, _, _ in blocks(muscles)], dtype=np.int64)
+        self._used = np.array([MUSCLES.index(m) for m in muscles], dtype=np.int64)
+        self._values = values
+        self._forces = np.zeros((2, 9))
+        """The nine muscle forces of each leg held over the step (N; 0 for a muscle the leg has not)."""
+        self._tau = np.zeros(6)
+        self._method = METHODS.index(simulator.method)
+
+    def publish(self, t: float, known_force: tuple[float, float]) -> None:
+        """Write every output at time t (s) from the plant's state, under the known force (N)."""
+        self._run(t, 0.0, known_force, False)
+
+    def step(self, h: float, t: float, known_force: tuple[float, float]) -> None:
+        """Advance the plant by h (s) under the input forces, then `publish` at the step's end
+        t (s) under the known force (N) there."""
+        self._run(t, h, known_force, True)
+        self.simulator.time += h
+
+    def _run(self, t: float, h: float, known: tuple[float, float], advance: bool) -> None:
+        sim, ctl = self.simulator, self.controller
+        _walk(sim.params.packed, sim.y, sim._work, sim._pivot, sim.observation, sim.substeps, self._method, h,
+              advance, ctl._chains, ctl.gait.packed, ctl._gains, ctl.control.muscle.packed, ctl._distribution,
+              ctl._M, ctl.state, ctl._work, self._used, self._forces, self._tau, self._values, self._at, t,
+              float(known[0]), float(known[1]))
+
+
+@kernel
+def _walk(p, y, work, pivot, observation, substeps, method, h, advance, chains, g, k_, mp, d, M, state,
+          control_work, used, forces, tau, values, at, t, known_x, known_z) -> None:
+    """`BipedWalk`'s step (`advance`) or publication: forces and tau from the inputs, the
+    plant advanced by h (s), its observation, the body and leg rows, the controller's commands
+    at time t (s) under the known force (N), the hip's deviation from the plan; `at`: the
+    blocks' offsets in `values`."""
+    n = len(used)
+    w = _views(work, pivot)
+    if advance:
+        for leg in range(2):
+            for i in range(n):
+                forces[leg, used[i]] = values[at[1] + leg * n + i]
+            for r in range(3):
+                acc = 0.0
+                for m in range(9):
+                    acc += M[r, m] * forces[leg, m]
+                tau[3 * leg + r] = acc
+        _advance(p, y, tau, values[at[0]], values[at[0] + 1], h, substeps, method, w)
+    _observe(p, y, w, observation)  # and the bodies' frames at y
+    q, qd = y[:9], y[9:]
+    body, out = values[at[2]:at[3]], values[at[3]:at[4]]
+    out[:] = observation
+    body[HIP_X], body[HIP_X + 1], body[HIP_VX], body[HIP_VX + 1] = q[0], q[1], qd[0], qd[1]
+    body[PITCH_RATE], body[F_KNOWN], body[F_KNOWN + 1] = qd[2], known_x, known_z
+    rows = values[at[5]:at[6]].reshape((2, LEG_BODY_SIZE))
+    for leg in range(2):
+        row, j = rows[leg], 3 + 3 * leg
+        qleg, qdleg = q[j:j + 3], qd[j:j + 3]
+        for i in range(3):
+            row[Q + i], row[QD + i], row[TAU_MUSCLES + i] = qleg[i], qdleg[i], tau[3 * leg + i]
+        for m in range(9):
+            row[X_JOINT + m], row[V_JOINT + m] = _joint_side(M, qleg, m), _joint_side(M, qdleg, m)
+        row[KNEE], row[KNEE + 1] = _point(p, w.frame, KNEES[leg])
+        row[ANKLE], row[ANKLE + 1] = _point(p, w.frame, ANKLES[leg])
+    robot = values[at[4]:at[5]]
+    legs = values[at[6]:at[6] + 2 * LEG_SIZE].reshape((2, LEG_SIZE))
+    _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, observation[O_FZ], observation[O_FZ + 1], known_x,
+              known_z, robot, legs, control_work)
+    body[HIP_DEVIATION] = math.hypot(q[0] - robot[HIP_PLANNED], q[1] - robot[HIP_PLANNED + 1])
+
