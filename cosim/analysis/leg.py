@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cosim.leg import MUSCLES, Chain, LegParameters, Phase, chains, coriolis_matrix, gravity_torque, jacobian
+from cosim.leg import MUSCLES, Chain, LegParameters, Phase, chain, coriolis_matrix, gravity_torque, jacobian
 from cosim.leg import moment_arms, tip_position
 
 PAIRS = (("e1", "f1"), ("e2", "f2"), ("e3", "f3"), ("e4", "f4"))
@@ -72,14 +72,13 @@ class Muscles:
 
 @dataclass(frozen=True)
 class StaticLeg:
-    """One leg's chains (`cosim.leg.chains`; legs = 1: the paper's stance leg, 2: the
-    stance leg carries the other leg's mass) and moment arms."""
+    """One leg's chains (`cosim.leg.chain` of each phase: stance from the ankle, swing from
+    the hip) and moment arms."""
 
     params: LegParameters
-    legs: int = 1
 
     def chain(self, phase: Phase) -> Chain:
-        return chains(self.params, self.legs)[phase]
+        return chain(self.params, phase)
 
     def chain_angles(self, posture: Posture) -> tuple[np.ndarray, np.ndarray]:
         """The chain's two joint angles (rad) and rates (rad/s)."""

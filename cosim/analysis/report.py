@@ -100,7 +100,7 @@ def write_capacity(folder: Path, leg: StaticLeg, muscles: Muscles, mp: MusclePar
                  "b = gravity and velocity torques when included",
         "budget": budget, "budget_rule": BUDGETS[budget],
         "gravity_included": gravity, "velocity_included": velocity,
-        "leg": {k: v for k, v in asdict(leg.params).items()}, "legs": leg.legs,
+        "leg": {k: v for k, v in asdict(leg.params).items()},
         "muscles": list(muscles.names), "force_max_N": muscles.force_max, "pretension_N": list(muscles.pretension),
         "muscle_law": {"K_N_per_m": mp.K, "K3_N_per_m3": mp.K3, "K_tendon_N_per_m": mp.K_tendon},
         "postures": [_posture_entry(r, leg, muscles) for r in results],

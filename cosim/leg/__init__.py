@@ -25,8 +25,8 @@ Conventions (equation numbers are the paper's):
   (T1, T2, T3); the other pairs hold only their pretension (`distribution`).
 - The biped (`biped`, `biped_simulator`, `contact`): one planar tree of trunk, thighs,
   shanks and feet, 9 coordinates, compliant heel/toe ground contact and joint end stops.
-- Walking: step k in [k T, (k+1) T], leg k % 2 stands on foothold k L; instantaneous
-  double support; time-based phase switch with an inelastic touchdown (`simulator`).
+- The paper's stance leg: `Controller` and `Simulator` (ankle pinned, RK4). Walking: the
+  biped and its controller (`biped_control`), stepped together by `biped_walk`.
 """
 
 from .biped import (
@@ -68,7 +68,6 @@ from .kinematics import (
     Phase,
     UnreachableError,
     chain,
-    chains,
     full_angles,
     inverse_kinematics,
     jacobian,
@@ -86,7 +85,7 @@ from .muscles import (
 )
 from .params import LegParameters, Push
 from .simulator import Simulator
-from .trajectory import GaitParameters, PathPoint, hip, stance_target, step_index, swing_foot, swing_target
+from .trajectory import GaitParameters, PathPoint, hip, stance_target, step_index, swing_foot
 
 __all__ = [
     "COORDINATES", "JOINTS", "OBSERVATION", "POINTS", "BipedParameters", "BipedSimulator",
@@ -97,9 +96,9 @@ __all__ = [
     "Chain", "ControlParameters", "Controller", "Distribution", "DistributionParameters",
     "GaitParameters", "LegCommand", "LegParameters", "LegState", "MuscleParameters",
     "PathPoint", "Phase", "Push", "Report", "Simulator", "UnreachableError",
-    "base_reaction", "chain", "chains", "coriolis_matrix", "distribute", "forward_dynamics", "full_angles",
+    "base_reaction", "chain", "coriolis_matrix", "distribute", "forward_dynamics", "full_angles",
     "gravity_torque", "hip", "inverse_dynamics", "inverse_kinematics", "jacobian",
     "joint_reference", "mass_matrix", "mechanical_energy", "moment_arms", "motor_reference",
-    "spring_stretch", "stance_target", "step_index", "swing_foot", "swing_target",
+    "spring_stretch", "stance_target", "step_index", "swing_foot",
     "tip_position", "total_stretch",
 ]

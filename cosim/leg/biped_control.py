@@ -48,12 +48,12 @@ from typing import NamedTuple
 import numpy as np
 
 from .biped import FRAME_SIZE, GRAVITY, POINT_INDEX, _bias_forces, _frames, _mass_matrix, _point, _point_bias_acceleration, _point_jacobian, BipedParameters
+from .controller import COMMAND
 from .distribution import A3, PINV3, PRETENSION3, R3, DistributionParameters, _split3, distributor3
 from .jit import kernel
 from .kinematics import A_LENGTH, B_LENGTH, Phase, UnreachableError, _joint_reference, _reachable, chain, unreachable
 from .layout import Field, Layout
 from .muscles import MUSCLES, REST_LENGTH, MuscleParameters, _forces, _joint_side, _static, moment_arms
-from .params import JOINT_NAMES
 from .trajectory import N_STEPS, STEP_LENGTH, STEP_PERIOD, GaitParameters, _foot_path, _hip, _swing_foot, step_index
 
 
@@ -142,16 +142,8 @@ HIP_PLANNED, PITCH_PLANNED, SWING_PLANNED, GRF_PREDICTED, COP_PREDICTED, FRICTIO
         "hip_x_planned", "pitch_planned", "swing_x_planned", "grf_x_predicted", "cop_predicted",
         "friction_predicted", "cop_limited", "stance_leg", "step", "foothold", "double_support"))
 
-LEG = Layout([
-    *[Field(f"q_{j}_planned", "rad") for j in JOINT_NAMES],
-    *[Field(f"qd_{j}_planned", "rad/s") for j in JOINT_NAMES],
-    *[Field(f"tau_{j}", "N.m", description="asked joint torque") for j in JOINT_NAMES],
-    *[Field(f"T{i}", "N.m", description="muscle torque") for i in range(1, 6)],
-    Field("f_ref", "N", labels=MUSCLES), Field("x_ref", "m", labels=MUSCLES), Field("v_ref", "m/s", labels=MUSCLES),
-    Field("torque_error", "N.m", description="asked minus deliverable joint torque"),
-    Field("over_stretch", "1", labels=MUSCLES), Field("phase", "1", description="1 stance, 0 swing"),
-])
-"""Layout of one leg's command row."""
+LEG = COMMAND
+"""Layout of one leg's command row: the stance controller's (`controller.COMMAND`)."""
 Q_PLANNED, QD_PLANNED, TAU, T_MUSCLE, F_REF, X_REF, V_REF, TORQUE_ERROR, OVER_STRETCH, PHASE = (LEG.offset(n) for n in (
     "q_hip_planned", "qd_hip_planned", "tau_hip", "T1", "f_ref", "x_ref", "v_ref", "torque_error", "over_stretch",
     "phase"))

@@ -24,8 +24,8 @@ from .biped_control import LEG, ROBOT, BipedController, _commands
 from .biped_simulator import METHODS, OBSERVATION, BipedSimulator, _advance, _observe, _views
 from .jit import kernel
 from .layout import Field, Layout
-from .muscles import MUSCLES, _joint_side
-from .params import JOINT_NAMES
+from .muscles import MUSCLES, TORQUES, _joint_side, force_inputs
+from .simulator import OBSERVED
 
 SIDES = ("left", "right")
 """Leg 0 and leg 1, the prefixes of their per-side values."""
@@ -37,14 +37,11 @@ BODY = Layout([Field("hip_x", "m"), Field("hip_z", "m"), Field("hip_vx", "m/s"),
                Field("hip_deviation", "m", description="distance of the hip from the controller's plan")])
 """The body row: hip position and velocity (world), trunk pitch rate, the known (compensated)
 force and the hip's distance from the plan."""
-LEG_BODY = Layout([
-    *[Field(f"q_{j}", "rad") for j in JOINT_NAMES], *[Field(f"qd_{j}", "rad/s") for j in JOINT_NAMES],
-    Field("x_joint", "m", labels=MUSCLES), Field("v_joint", "m/s", labels=MUSCLES),
-    *[Field(f"tau_{j}_muscles", "N.m", description="joint torque of the muscle forces") for j in JOINT_NAMES],
-    Field("knee_x", "m"), Field("knee_z", "m"), Field("ankle_x", "m"), Field("ankle_z", "m"),
-])
-"""One leg's body row: joint angles and rates, joint-side muscle displacements and rates,
-the muscle forces' joint torques, knee and ankle (world)."""
+_KNEE = OBSERVED.names.index("knee_x")
+LEG_BODY = Layout([*OBSERVED.fields[:_KNEE], *TORQUES.fields, *OBSERVED.fields[_KNEE:]])
+"""One leg's body row: the stance leg's observation row (`simulator.OBSERVED`: joint angles
+and rates, joint-side muscle displacements and rates, knee and ankle, world) with the muscle
+forces' joint torques (`muscles.TORQUES`) before the knee."""
 
 HIP_X, HIP_VX, PITCH_RATE, F_KNOWN, HIP_DEVIATION = (BODY.offset(n) for n in (
     "hip_x", "hip_vx", "pitch_rate", "F_known_x", "hip_deviation"))
@@ -60,8 +57,7 @@ INPUT_BLOCKS = ("inputs", "forces")
 
 def blocks(muscles: tuple[str, ...]) -> tuple[tuple[str, Layout, bool], ...]:
     """(name, layout, per side) of the values in order, for legs with `muscles`."""
-    forces = Layout([Field("f", "N", labels=muscles, description="muscle force on the joint side")])
-    return (("inputs", INPUTS, False), ("forces", forces, True), ("body", BODY, False),
+    return (("inputs", INPUTS, False), ("forces", force_inputs(muscles), True), ("body", BODY, False),
             ("observation", OBSERVATION, False), ("robot", ROBOT, False), ("leg_body", LEG_BODY, True),
             ("legs", LEG, True))
 
@@ -79,42 +75,37 @@ class BipedWalk:
     """The plant and its controller writing into `values` (the layouts of `blocks` for legs
     with `muscles`, one after another): `publish` at the start, `step` for each
     communication step. The plant and the controller keep their own state (`simulator.y`,
-    `controller.state`)."""
+    `controller.state`: arrays updated in place, as restoring a saved state does)."""
 
     def __init__(self, simulator: BipedSimulator, controller: BipedController, muscles: tuple[str, ...],
                  values: np.ndarray) -> None:
         self.simulator, self.controller = simulator, controller
         at = block_offsets(muscles)
         self.offsets = at
-        self._at = np.array([at[name] for name, _, _ in blocks(muscles)], dtype=np.int64)
-        self._used = np.array([MUSCLES.index(m) for m in muscles], dtype=np.int64)
-        self._values = values
-        self._forces = np.zeros((2, 9))
-        """The nine muscle forces of each leg held over the step (N; 0 for a muscle the leg has not)."""
-        self._tau = np.zeros(6)
-        self._method = METHODS.index(simulator.method)
+        """Start of each block (by name) in `values`."""
+        sim, ctl = simulator, controller
+        used = np.array([MUSCLES.index(m) for m in muscles], dtype=np.int64)
+        forces = np.zeros((2, 9))  # each leg's nine muscle forces held over a step (N; 0 for a muscle it has not)
+        starts = np.array([at[name] for name, _, _ in blocks(muscles)], dtype=np.int64)
+        self._arrays = (sim.params.packed, sim.y, sim._work, sim._pivot, sim.observation, sim.substeps,
+                        METHODS.index(sim.method), ctl._chains, ctl.gait.packed, ctl._gains, ctl.control.muscle.packed,
+                        ctl._distribution, ctl._M, ctl.state, ctl._work, used, forces, np.zeros(6), values, starts)
+        """`_walk`'s arguments that stay (arrays it reads or writes in place)."""
 
     def publish(self, t: float, known_force: tuple[float, float]) -> None:
         """Write every output at time t (s) from the plant's state, under the known force (N)."""
-        self._run(t, 0.0, known_force, False)
+        _walk(*self._arrays, 0.0, False, t, float(known_force[0]), float(known_force[1]))
 
     def step(self, h: float, t: float, known_force: tuple[float, float]) -> None:
         """Advance the plant by h (s) under the input forces, then `publish` at the step's end
         t (s) under the known force (N) there."""
-        self._run(t, h, known_force, True)
+        _walk(*self._arrays, h, True, t, float(known_force[0]), float(known_force[1]))
         self.simulator.time += h
-
-    def _run(self, t: float, h: float, known: tuple[float, float], advance: bool) -> None:
-        sim, ctl = self.simulator, self.controller
-        _walk(sim.params.packed, sim.y, sim._work, sim._pivot, sim.observation, sim.substeps, self._method, h,
-              advance, ctl._chains, ctl.gait.packed, ctl._gains, ctl.control.muscle.packed, ctl._distribution,
-              ctl._M, ctl.state, ctl._work, self._used, self._forces, self._tau, self._values, self._at, t,
-              float(known[0]), float(known[1]))
 
 
 @kernel
-def _walk(p, y, work, pivot, observation, substeps, method, h, advance, chains, g, k_, mp, d, M, state,
-          control_work, used, forces, tau, values, at, t, known_x, known_z) -> None:
+def _walk(p, y, work, pivot, observation, substeps, method, chains, g, k_, mp, d, M, state, control_work, used,
+          forces, tau, values, at, h, advance, t, known_x, known_z) -> None:
     """`BipedWalk`'s step (`advance`) or publication: forces and tau from the inputs, the
     plant advanced by h (s), its observation, the body and leg rows, the controller's commands
     at time t (s) under the known force (N), the hip's deviation from the plan; `at`: the

@@ -24,6 +24,7 @@ import numpy as np
 
 from .jit import kernel
 from .kinematics import JOINTS, Phase, solve2
+from .layout import Field, Layout
 from .muscles import TORQUE_MAP, _forces
 from .params import LegParameters
 
@@ -62,10 +63,19 @@ class Distribution:
     torque_error: float
 
 
-# Layout of `Distributor.packed`: method code, pulley radius, pinv(A) (3x2, row-major),
-# null-space unit vector n (3), bounds lb, ub (3 each), A (2x3, row-major), the generators
-# (3, as floats), 1 if the biarticular generator is present (else 0) and the four pretensions.
-METHOD, RADIUS, PINV, NULL, LB, UB, ROWS, GEN, BIARTICULAR, PRETENSION, _SIZE = 0, 1, 2, 8, 11, 14, 17, 23, 26, 27, 31
+SPLIT = Layout([
+    Field("method", "1", description="index in METHODS"), Field("radius", "m", description="pulley radius r"),
+    Field("pinv", "1", size=6, description="pinv(A), 3x2 row-major"),
+    Field("null", "1", size=3, description="unit vector n spanning the null space of A"),
+    Field("lb", "N.m", size=3, description="lower bound of each generator torque"),
+    Field("ub", "N.m", size=3, description="upper bound of each generator torque"),
+    Field("rows", "1", size=6, description="A, 2x3 row-major"),
+    Field("generators", "1", size=3, description="index of each generator in T1..T5"),
+    Field("biarticular", "1", description="1 if the biarticular generator is present, else 0"),
+    Field("pretension", "N", size=4, description="pairs 1..4"),
+])
+"""Layout of `Distributor.packed`."""
+METHOD, RADIUS, PINV, NULL, LB, UB, ROWS, GEN, BIARTICULAR, PRETENSION = (SPLIT.offset(n) for n in SPLIT.names)
 
 
 class Distributor:
@@ -82,18 +92,11 @@ class Distributor:
         room = [(dp.force_limit - p) * params.r for p in dp.pretension + (0.0,)]
         lb, ub = [-x for x in room], room
         lb[4] = 0.0  # e5 has no antagonist: T5 >= 0
-        packed = np.zeros(_SIZE)
-        packed[METHOD], packed[RADIUS] = METHODS.index(dp.method), params.r
-        packed[PINV:NULL] = np.linalg.pinv(A).ravel()
-        packed[NULL:LB] = np.linalg.svd(A)[2][-1]
-        packed[LB:UB] = [lb[g] for g in generators]
-        packed[UB:ROWS] = [ub[g] for g in generators]
-        packed[ROWS:GEN] = A.ravel()
-        packed[GEN:BIARTICULAR] = generators
-        packed[BIARTICULAR] = 1.0 if dp.biarticular else 0.0
-        packed[PRETENSION:] = dp.pretension
-        packed.flags.writeable = False
-        self.packed = packed
+        self.packed = SPLIT.pack({
+            "method": METHODS.index(dp.method), "radius": params.r, "pinv": np.linalg.pinv(A).ravel(),
+            "null": np.linalg.svd(A)[2][-1], "lb": [lb[g] for g in generators], "ub": [ub[g] for g in generators],
+            "rows": A.ravel(), "generators": generators, "biarticular": 1.0 if dp.biarticular else 0.0,
+            "pretension": dp.pretension})
 
     def torques(self, tau: tuple[float, float]) -> list[float]:
         """The phase's three generator torques (N m) for joint torques tau (N m)."""
@@ -284,9 +287,15 @@ def distribute(
 # orthonormal columns of N, so |T|^2 = |T_mn|^2 + |s|^2: the bounded minimum norm is the
 # point of the polygon {s : lb <= T_mn + N s <= ub} closest to the origin.
 
-# Layout of `distributor3`'s packed array: pulley radius, A (3x5), pinv(A) (5x3), N (5x2),
-# bounds lb, ub (5 each), the four pretensions, all row-major.
-R3, A3, PINV3, NULL3, LB3, UB3, PRETENSION3, _SIZE3 = 0, 1, 16, 31, 41, 46, 51, 55
+SPLIT3 = Layout([
+    Field("radius", "m", description="pulley radius r"), Field("A", "1", size=15, description="TORQUE_MAP, 3x5"),
+    Field("pinv", "1", size=15, description="pinv(A), 5x3"),
+    Field("null", "1", size=10, description="N, 5x2: orthonormal columns spanning the null space of A"),
+    Field("lb", "N.m", size=5, description="lower bound of T1..T5"), Field("ub", "N.m", size=5),
+    Field("pretension", "N", size=4, description="pairs 1..4"),
+])
+"""Layout of `distributor3`'s packed array (matrices row-major)."""
+R3, A3, PINV3, NULL3, LB3, UB3, PRETENSION3 = (SPLIT3.offset(n) for n in SPLIT3.names)
 REGULARISATION = 1e-6
 """Weight (relative to the torque error) of |T|^2 in the bounded least squares of a torque no
 split within the bounds can deliver: min |A T - tau|^2 + REGULARISATION |T|^2, a strictly
@@ -296,7 +305,7 @@ convex box QP whose solution is unique (the least-error split of smallest norm, 
 @lru_cache(maxsize=64)
 def distributor3(params: LegParameters, dp: DistributionParameters,
                  available: tuple[bool, ...] = (True,) * 5) -> np.ndarray:
-    """The packed three-joint split (layout R3 .. PRETENSION3) of `dp`'s bounds: every
+    """The packed three-joint split (layout `SPLIT3`) of `dp`'s bounds: every
     pair's torque within +-(force_limit - pretension) r, T5 in [0, force_limit r]; a muscle
     torque T_i whose muscles the leg has not (`available[i]` False) is held at 0."""
     A = TORQUE_MAP
@@ -304,15 +313,8 @@ def distributor3(params: LegParameters, dp: DistributionParameters,
             for p, there in zip(dp.pretension + (0.0,), available)]
     lb, ub = [-x for x in room], room
     lb[4] = 0.0  # e5 has no antagonist: T5 >= 0
-    packed = np.zeros(_SIZE3)
-    packed[R3] = params.r
-    packed[A3:PINV3] = A.ravel()
-    packed[PINV3:NULL3] = np.linalg.pinv(A).ravel()
-    packed[NULL3:LB3] = np.linalg.svd(A)[2][3:].T.ravel()
-    packed[LB3:UB3], packed[UB3:PRETENSION3] = lb, ub
-    packed[PRETENSION3:] = dp.pretension
-    packed.flags.writeable = False
-    return packed
+    return SPLIT3.pack({"radius": params.r, "A": A.ravel(), "pinv": np.linalg.pinv(A).ravel(),
+                        "null": np.linalg.svd(A)[2][3:].T.ravel(), "lb": lb, "ub": ub, "pretension": dp.pretension})
 
 
 def distribute3(tau: np.ndarray, params: LegParameters, dp: DistributionParameters) -> Distribution:

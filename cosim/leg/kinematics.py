@@ -20,12 +20,13 @@ qa (absolute, of link A) and qb (of B relative to A) = signs * (two joint angles
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 
 from .jit import kernel
+from .layout import Field, Layout
 from .params import LegParameters
 
 HIP, KNEE, ANKLE = 0, 1, 2
@@ -57,8 +58,18 @@ class Link:
     inertia: float
 
 
-# Layout of `Chain.packed`, the chain as the float array the kernels take.
-S0, S1, OFF0, OFF1, A_MASS, A_LENGTH, A_COM, A_INERTIA, B_MASS, B_LENGTH, B_COM, B_INERTIA, GRAVITY = range(13)
+CHAIN = Layout([
+    Field("sign", "1", labels=("a", "b"), description="chain angle per joint angle"),
+    Field("offset", "rad", labels=("a", "b"), description="chain angle at joint angle 0"),
+    Field("a_mass", "kg", description="proximal link A"), Field("a_length", "m"),
+    Field("a_com", "m", description="from A's chain-proximal joint"), Field("a_inertia", "kg m^2"),
+    Field("b_mass", "kg", description="distal link B"), Field("b_length", "m"), Field("b_com", "m"),
+    Field("b_inertia", "kg m^2"), Field("gravity", "m/s^2"),
+])
+"""Layout of `Chain.packed`, the chain as the float array the kernels take."""
+S0, OFF0, A_MASS, A_LENGTH, A_COM, A_INERTIA, B_MASS, B_LENGTH, B_COM, B_INERTIA, GRAVITY = (
+    CHAIN.offset(n) for n in CHAIN.names)
+S1, OFF1 = S0 + 1, OFF0 + 1
 
 
 @dataclass(frozen=True)
@@ -75,15 +86,15 @@ class Chain:
     free_joint: int = field(init=False, repr=False, compare=False)
     """The joint of q the phase does not integrate (it follows from the sum pi/2)."""
     packed: np.ndarray = field(init=False, repr=False, compare=False)
-    """The chain for the kernels: signs, offsets, links and gravity (layout S0 .. GRAVITY)."""
+    """The chain for the kernels: signs, offsets, links and gravity (layout `CHAIN`)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "free_joint", ({HIP, KNEE, ANKLE} - set(self.joints)).pop())
         A, B = self.proximal, self.distal
-        packed = np.array([*self.signs, *self.offsets, A.mass, A.length, A.com, A.inertia,
-                           B.mass, B.length, B.com, B.inertia, self.gravity], dtype=float)
-        packed.flags.writeable = False
-        object.__setattr__(self, "packed", packed)
+        object.__setattr__(self, "packed", CHAIN.pack({
+            "sign": self.signs, "offset": self.offsets, "a_mass": A.mass, "a_length": A.length, "a_com": A.com,
+            "a_inertia": A.inertia, "b_mass": B.mass, "b_length": B.length, "b_com": B.com, "b_inertia": B.inertia,
+            "gravity": self.gravity}))
 
     def chain_angles(self, q2: np.ndarray) -> np.ndarray:
         """(qa, qb) (rad) from the chain's two joint angles q2 (rad)."""
@@ -105,16 +116,6 @@ def chain(params: LegParameters, phase: Phase) -> Chain:
     thigh = Link(p.m1, p.l1, p.lc1, p.I1)
     shank = Link(p.m2, p.l2, p.lc2, p.I2)
     return Chain(phase, JOINTS[phase], (-1.0, -1.0), (-np.pi / 2, 0.0), thigh, shank, p.gravity)
-
-
-def chains(params: LegParameters, legs: int) -> dict[Phase, Chain]:
-    """The chain of each phase for a walk on `legs` legs (1: the paper's single stance
-    leg; 2: walking, where the stance leg also carries the swing leg's mass as a point
-    mass at the hip; the swing leg's motion relative to the hip is not fed back)."""
-    if legs not in (1, 2):
-        raise ValueError(f"legs must be 1 or 2, got {legs}")
-    carried = replace(params, body_mass=params.body_mass + (legs - 1) * (params.m1 + params.m2))
-    return {Phase.STANCE: chain(carried, Phase.STANCE), Phase.SWING: chain(params, Phase.SWING)}
 
 
 @dataclass(frozen=True)

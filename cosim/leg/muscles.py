@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .jit import kernel
+from .layout import Field, Layout
+from .params import JOINT_NAMES
 
 MUSCLES = ("e1", "f1", "e2", "f2", "e3", "f3", "e4", "f4", "e5")
 
@@ -41,6 +43,16 @@ def pair_matrix(r: float) -> np.ndarray:
 def moment_arms(r: float) -> np.ndarray:
     """Signed 3x9 moment-arm matrix M (m): tau = M @ f, x_joint = M.T @ q."""
     return TORQUE_MAP @ pair_matrix(r)
+
+
+TORQUES = Layout([Field(f"tau_{j}_muscles", "N.m", description="joint torque of the muscle forces")
+                  for j in JOINT_NAMES])
+"""Layout of the joint torques tau = M f of a leg's muscle forces, over (hip, knee, ankle)."""
+
+
+def force_inputs(muscles: tuple[str, ...]) -> Layout:
+    """Layout of the forces (N) of a leg's `muscles` (in MUSCLES order), on the joint side."""
+    return Layout([Field("f", "N", labels=muscles, description="muscle force on the joint side")])
 
 
 @kernel

@@ -1,12 +1,13 @@
 """Gait planning (section 2.1): hip and foot paths of two legs alternating stance and swing.
 
-Step k (k = 0 .. n_steps-1) lasts [k T, (k+1) T]; leg k % 2 is in stance on the
-foothold x = k L, the other leg swings from foothold k-1 to foothold k+1. Double support
-is instantaneous (the phase switch happens at t = k T). The hip moves at the constant
-height H with constant velocity v = L / T, from L/2 behind to L/2 ahead of the stance
-foot; the swing foot covers 2 L in the same T (mean x-velocity 2 v, the paper's ratio)
-on a minimum-jerk profile with a clearance bump 16 s^2 (1 - s)^2, so its velocity is zero at
-lift-off and touchdown. The single stance leg of the paper is step 0 alone.
+The nominal plan: step k (k = 0 .. n_steps-1) lasts [k T, (k+1) T]; leg k % 2 is in stance
+on the foothold x = k L, the other leg swings from foothold k-1 to foothold k+1. The hip
+moves at the constant height H with constant velocity v = L / T, from L/2 behind to L/2
+ahead of the stance foot; the swing foot covers 2 L in the same T (mean x-velocity 2 v, the
+paper's ratio) on a minimum-jerk profile with a clearance bump 16 s^2 (1 - s)^2, so its
+velocity is zero at lift-off and touchdown (`_foot_path`). The single stance leg of the paper
+is step 0 alone; the biped's controller (`biped_control`) re-times the swings from contact
+and adds a double support.
 """
 
 from __future__ import annotations
@@ -17,9 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .jit import kernel
+from .layout import Field, Layout
 
-# Layout of `GaitParameters.packed`, the plan as the float array the kernels take.
-STEP_LENGTH, STEP_PERIOD, CLEARANCE, HIP_HEIGHT, N_STEPS = range(5)
+GAIT = Layout([Field("step_length", "m"), Field("step_period", "s"), Field("clearance", "m"),
+               Field("hip_height", "m"), Field("n_steps", "1")])
+"""Layout of `GaitParameters.packed`, the plan as the float array the kernels take."""
+STEP_LENGTH, STEP_PERIOD, CLEARANCE, HIP_HEIGHT, N_STEPS = (GAIT.offset(n) for n in GAIT.names)
 
 
 @dataclass(frozen=True)
@@ -35,17 +39,14 @@ class GaitParameters:
     hip_height: float = 0.394
     n_steps: int = 4
     packed: np.ndarray = field(init=False, repr=False, compare=False)
-    """The plan for the kernels (layout STEP_LENGTH .. N_STEPS)."""
+    """The plan for the kernels (layout `GAIT`)."""
 
     def __post_init__(self) -> None:
         if not (self.step_length > 0 and self.step_period > 0 and self.hip_height > 0):
             raise ValueError(f"invalid GaitParameters {self}")
         if self.clearance < 0 or self.n_steps < 1:
             raise ValueError(f"invalid GaitParameters {self}")
-        packed = np.array([self.step_length, self.step_period, self.clearance, self.hip_height, self.n_steps],
-                          dtype=float)
-        packed.flags.writeable = False
-        object.__setattr__(self, "packed", packed)
+        object.__setattr__(self, "packed", GAIT.pack(self))
 
     @property
     def speed(self) -> float:
@@ -78,17 +79,6 @@ def step_index(gait: GaitParameters, t: float) -> int:
 @kernel
 def _step_index(g: np.ndarray, t: float) -> int:
     return min(max(int(math.floor(t / g[STEP_PERIOD] + 1e-9)), 0), int(g[N_STEPS]) - 1)
-
-
-def stance_leg(gait: GaitParameters, k: int) -> int:
-    """Which leg (0 or 1) stands during step k."""
-    return k % 2
-
-
-def foothold(gait: GaitParameters, k: int) -> np.ndarray:
-    """Ground contact point of the stance foot of step k (m); k = -1 is the initial
-    position of the first swing foot."""
-    return np.array([k * gait.step_length, 0.0])
 
 
 # Float kernels of the packed plan g: a path point as the tuple (x, z, vx, vz, ax, az)
@@ -130,12 +120,6 @@ def _stance_target(g: np.ndarray, k: int, t: float) -> Point:
     return (x - k * g[STEP_LENGTH], z, vx, vz, ax, az)
 
 
-@kernel
-def _swing_target(g: np.ndarray, k: int, t: float) -> Point:
-    f, h = _swing_foot(g, k, t), _hip(g, t)
-    return (f[0] - h[0], f[1] - h[1], f[2] - h[2], f[3] - h[3], f[4] - h[4], f[5] - h[5])
-
-
 def _path_point(point: Point) -> PathPoint:
     x, z, vx, vz, ax, az = point
     return PathPoint(np.array([x, z]), np.array([vx, vz]), np.array([ax, az]))
@@ -160,8 +144,3 @@ def swing_foot(gait: GaitParameters, k: int, t: float) -> PathPoint:
 def stance_target(gait: GaitParameters, k: int, t: float) -> PathPoint:
     """Planned hip path relative to the stance foot of step k."""
     return _path_point(_stance_target(gait.packed, k, t))
-
-
-def swing_target(gait: GaitParameters, k: int, t: float) -> PathPoint:
-    """Planned swing-foot path of step k relative to the hip."""
-    return _path_point(_swing_target(gait.packed, k, t))

@@ -89,7 +89,7 @@ def load_input(path: Path, postures: list[str] | None = None, force_max: float |
         raise UserError(f"{path}: actuation {scenario.actuation} has no muscles to analyse (the capacity analysis "
                         f"compares it with the muscle leg: give a muscle scenario)")
     params, gait, control = leg_models(scenario, muscle_defaults())
-    leg = StaticLeg(params, scenario.legs)
+    leg = StaticLeg(params)
     try:
         muscles = Muscles(scenario.used_muscles, force_max or scenario.control.force_limit, tuple(scenario.co_contraction))
     except ValueError as error:

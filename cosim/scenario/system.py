@@ -48,18 +48,20 @@ from cosim.leg import (
     Simulator,
     UnreachableError,
     base_reaction,
-    chains,
+    chain,
     moment_arms,
 )
-from cosim.leg.stiffness_control import StiffnessControl, StiffnessControlParameters
+from cosim.leg.biped_walk import INPUTS, SIDES
+from cosim.leg.controller import COMMAND
 from cosim.leg.kinematics import JOINTS
-from cosim.leg.controller import COMMAND, FORCE, PHASE, Q_DES, T_MUSCLE, TAU, TORQUE_ERROR, V_REF, X_REF
-from cosim.leg.simulator import ANKLE, KNEE, OBSERVED, QD, V_JOINT, X_JOINT, Q
+from cosim.leg.layout import Field, Layout
+from cosim.leg.muscles import TORQUES, force_inputs
+from cosim.leg.params import JOINT_NAMES
+from cosim.leg.simulator import HIP, OBSERVED
+from cosim.leg.stiffness_control import StiffnessControl, StiffnessControlParameters
 from cosim.leg.trajectory import hip_position as planned_hip_position
 
-from cosim.leg.params import JOINT_NAMES
-
-from .biped import SIDES, BipedComponent, biped_default_outputs
+from .biped import BipedComponent, biped_default_outputs
 from .numerics import numerical_warnings
 from .quantities import UnitMismatch, magnitude, pint_unit
 from .schema import GAIN_SI, Scenario
@@ -98,43 +100,53 @@ def driven_joints(scenario: Scenario) -> tuple[str, ...]:
     return tuple(JOINT_NAMES[j] for j in JOINTS[Phase.STANCE])
 
 
-def _real(name, causality, unit, start=None):
-    return Variable(name, causality, unit=unit, start=start)
+STANCE_BODY = Layout([
+    *HIP.fields, Field("hip_x_planned", "m"), Field("hip_z_planned", "m"), Field("F_known_x", "N"),
+    Field("F_known_z", "N"), Field("stance_leg", "1"),
+    Field("hip_deviation", "m", description="distance of the hip from its plan")])
+"""The stance leg's body row: the hip (`leg.simulator.HIP`) and its plan, the known
+(compensated) force and the stance leg's index (0)."""
+ANKLE = Layout([
+    Field("ankle_Fx", "N", description="the pinned ankle's constraint force, the ground on the leg"),
+    Field("ankle_Fz", "N"),
+    Field("cop_x", "m", description="centre of pressure a flat foot would need; NaN while it would pull"),
+    Field("cop_margin", "m", description="its distance inside the foot (< 0 outside)"),
+    Field("friction_demand", "1", description="|Fx| / Fz; inf while the foot would pull")])
+"""The paper's stance leg (ankle pinned): the ankle's constraint force (N, the ground on the
+leg, `LegComponent.FOOT` for the centre of pressure)."""
+Q, QD, X_JOINT = OBSERVED.offset("q_hip"), OBSERVED.offset("qd_hip"), OBSERVED.offset("x_joint")
+TAU = COMMAND.offset("tau_hip")
+STIFFNESS = Layout([Field("F_est", "N", labels=("x", "z"), description="estimated push on the hip"),
+                    Field("pretension", "N", labels=("1", "2", "3", "4"), description="pairs 1..4")])
+"""Outputs of stiffness control (`StiffnessControlledLeg`)."""
+
+
+def leg_blocks(scenario: Scenario) -> tuple[tuple[str, Layout, Causality], ...]:
+    """(name, layout, causality) of the stance leg component's values in order: the hip
+    force and the muscle forces (inputs), the body row, the ankle's reaction, the leg's
+    observation row (`leg.simulator.OBSERVED`), its muscle torques, its command row
+    (`leg.controller.COMMAND`); with `actuation: conventional` the joint drives' torques
+    (inputs) and references, with stiffness control its outputs."""
+    I, O = Causality.INPUT, Causality.OUTPUT
+    out = [("inputs", INPUTS, I)]
+    if scenario.used_muscles:
+        out.append(("forces", force_inputs(scenario.used_muscles), I))
+    out += [("body", STANCE_BODY, O), ("ankle", ANKLE, O), ("observed", OBSERVED, O), ("torques", TORQUES, O),
+            ("command", COMMAND, O)]
+    joints = driven_joints(scenario)
+    if joints:
+        out += [("drive_torques", Layout([Field(f"tau_drive_{j}", "N.m") for j in joints]), I),
+                ("drive_references", Layout([*[Field(f"q_ref_{j}", "rad") for j in joints],
+                                              *[Field(f"w_ref_{j}", "rad/s") for j in joints]]), O)]
+    if scenario.stiffness_control is not None:
+        out.append(("stiffness", STIFFNESS, O))
+    return tuple(out)
 
 
 def leg_variables(scenario: Scenario) -> tuple[Variable, ...]:
-    """Every variable of the leg component, in recording order."""
-    I, O = Causality.INPUT, Causality.OUTPUT
-    out = [_real("F_ext_x", I, "N"), _real("F_ext_z", I, "N"),
-           _real("F_known_x", O, "N"), _real("F_known_z", O, "N")]
-    for name in ("hip_x", "hip_z", "hip_x_planned", "hip_z_planned"):
-        out.append(_real(name, O, "m"))
-    out += [_real("hip_vx", O, "m/s"), _real("hip_vz", O, "m/s"), _real("stance_leg", O, "1"),
-            _real("hip_deviation", O, "m")]
-    if scenario.legs == 1:
-        out += [_real("ankle_Fx", O, "N"), _real("ankle_Fz", O, "N"), _real("cop_x", O, "m"),
-                _real("cop_margin", O, "m"), _real("friction_demand", O, "1")]
-    for leg in range(scenario.legs):
-        p = leg_prefix(scenario, leg)
-        out.append(_real(f"{p}phase", O, "1"))
-        for j in JOINT_NAMES:
-            out += [_real(f"{p}q_{j}", O, "rad"), _real(f"{p}q_{j}_planned", O, "rad"),
-                    _real(f"{p}qd_{j}", O, "rad/s"), _real(f"{p}tau_{j}", O, "N.m"),
-                    _real(f"{p}tau_{j}_muscles", O, "N.m")]
-        out += [_real(f"{p}T{i}", O, "N.m") for i in range(1, 6)]
-        out += [_real(f"{p}{pt}_{c}", O, "m") for pt in ("knee", "ankle") for c in ("x", "z")]
-        out += [_real(f"{p}torque_error", O, "N.m")]
-        for m in MUSCLES:
-            out.append(_real(f"{p}f_ref_{m}", O, "N"))
-        for m in scenario.used_muscles:
-            out += [_real(f"{p}f_{m}", I, "N"), _real(f"{p}x_ref_{m}", O, "m"), _real(f"{p}v_ref_{m}", O, "m/s"),
-                    _real(f"{p}x_joint_{m}", O, "m"), _real(f"{p}v_joint_{m}", O, "m/s")]
-        for j in driven_joints(scenario):
-            out += [_real(f"{p}tau_drive_{j}", I, "N.m"), _real(f"{p}q_ref_{j}", O, "rad"),
-                    _real(f"{p}w_ref_{j}", O, "rad/s")]
-    if scenario.stiffness_control is not None:
-        out += [_real(name, O, "N") for name in StiffnessControlledLeg.OUTPUTS]
-    return tuple(out)
+    """Every variable of the stance leg component, in the order of its values (`leg_blocks`)."""
+    return tuple(Variable(c, causality, unit=u) for _, layout, causality in leg_blocks(scenario)
+                 for c, u in zip(layout.columns, layout.units))
 
 
 # -- the leg component ----------------------------------------------------------------------
@@ -212,14 +224,14 @@ def push_events(s: Scenario) -> list:
 
 
 class LegComponent(PythonComponent):
-    """The leg(s): `leg.Simulator` moved by the muscle forces (RK4 over each communication
-    step, inputs held) and `leg.Controller` computing, at the end of each step, the muscle
-    force references and the motor cable references for the next one. The controller
-    compensates the scenario's `compensated` pushes as a known force (eq. 12); the force
-    that actually acts is the F_ext_x/z input, set by engine events.
+    """The paper's stance leg: `leg.Simulator` moved by the muscle forces (RK4 over each
+    communication step, inputs held) and `leg.Controller` computing, at the end of each step,
+    the muscle force references and the motor cable references for the next one. The
+    controller compensates the scenario's `compensated` pushes as a known force (eq. 12); the
+    force that actually acts is the F_ext_x/z input, set by engine events.
 
-    Outputs are copied from the simulator's observation rows and the controller's command
-    rows (`leg.simulator.Q ..`, `leg.controller.Q_DES ..`) by index arrays built once."""
+    The values are the layouts of `leg_blocks` one after another: the simulator and the
+    controller write their rows into views of them."""
 
     def __init__(self, scenario: Scenario, muscle_defaults: dict[str, float], name: str = "leg") -> None:
         self.scenario = scenario
@@ -228,83 +240,33 @@ class LegComponent(PythonComponent):
         """The Muscle model's parameter values the controller's muscle law starts from."""
         self.params, self.gait, self.control = leg_models(scenario, muscle_defaults)
         self._M = moment_arms(self.params.r)
-        legs = scenario.legs
-        self._used = np.array([MUSCLES.index(m) for m in scenario.used_muscles], dtype=np.intp)
-        ix = self.index
-        self._f = np.array([[ix(f"{leg_prefix(scenario, j)}f_{m}") for m in scenario.used_muscles]
-                            for j in range(legs)], dtype=np.intp).reshape(legs, -1)
-        self._x_ref = np.array([[ix(f"{leg_prefix(scenario, j)}x_ref_{m}") for m in scenario.used_muscles]
-                                for j in range(legs)], dtype=np.intp).reshape(legs, -1)
-        # Every output is computed into one buffer (views below) and copied by one put.
-        rows = legs * (OBSERVED + COMMAND + 3)
-        self._scalars = self.SCALARS + (self.ANKLE_SCALARS if legs == 1 else ())
-        self._buffer = np.zeros(rows + len(self._scalars))
-        b = self._buffer
-        self._observed = b[: legs * OBSERVED].reshape(legs, OBSERVED)
-        self._commands = b[legs * OBSERVED: legs * (OBSERVED + COMMAND)].reshape(legs, COMMAND)
-        self._tau_m = b[legs * (OBSERVED + COMMAND): rows].reshape(legs, 3)
-        self._hip, self._hip_plan, self._F_known = b[rows: rows + 4], b[rows + 4: rows + 6], b[rows + 6: rows + 8]
-        self._stance_leg, self._hip_deviation = b[rows + 8: rows + 9], b[rows + 9: rows + 10]
-        self._ankle = b[rows + 10:]
-        to, source = [], []
-        for j in range(legs):
-            p = leg_prefix(scenario, j)
-            for offset, names in ((j * OBSERVED, self._observed_names()),
-                                  (legs * OBSERVED + j * COMMAND, self._command_names()),
-                                  (legs * (OBSERVED + COMMAND) + 3 * j,
-                                   {f"tau_{n}_muscles": i for i, n in enumerate(JOINT_NAMES)})):
-                for name, position in names.items():
-                    to.append(ix(f"{p}{name}"))
-                    source.append(offset + position)
-        for i, name in enumerate(self._scalars):
-            to.append(ix(name))
-            source.append(rows + i)
-        self._to, self._from = np.array(to, dtype=np.intp), np.array(source, dtype=np.intp)
-        self._outputs = np.zeros(len(to))
-        self._F = np.array([ix("F_ext_x"), ix("F_ext_z")], dtype=np.intp)
         self._MT = np.ascontiguousarray(self._M.T)
-        self._forces = np.zeros((legs, 9))
-        self._muscle_forces = np.zeros(self._f.size)
+        self._used = np.array([MUSCLES.index(m) for m in scenario.used_muscles], dtype=np.intp)
+        self._block = {}
+        at = 0
+        for block, layout, _ in leg_blocks(scenario):
+            self._block[block] = self.values[at:at + layout.size]
+            at += layout.size
+        b = self._block
+        self._F, self._body, self._ankle = b["inputs"], b["body"], b["ankle"]
+        self._muscle_forces = b["forces"] if "forces" in b else np.zeros(0)
+        self._observed, self._commands = b["observed"].reshape(1, -1), b["command"].reshape(1, -1)
+        self._tau_m = b["torques"].reshape(1, -1)
+        self._hip = self._body[:HIP.size]  # STANCE_BODY starts with the hip
+        self._forces = np.zeros((1, 9))
         self._initial = self.values.copy()
         self._reset(scenario.simulation.start_time)
 
     FEEDTHROUGH = {}
     """No output depends directly on an input: the outputs are published after each step."""
 
-    SCALARS = ("hip_x", "hip_z", "hip_vx", "hip_vz", "hip_x_planned", "hip_z_planned", "F_known_x", "F_known_z",
-               "stance_leg", "hip_deviation")
-    """Outputs that are not per leg, in their buffer order."""
-    ANKLE_SCALARS = ("ankle_Fx", "ankle_Fz", "cop_x", "cop_margin", "friction_demand")
-    """The paper's stance leg (ankle pinned) only: the ankle's constraint force (N, the ground on
-    the leg), the centre of pressure a flat foot would need for it (m; NaN while the foot would
-    pull, ankle_Fz <= 0), its distance inside the foot `FOOT` (m, < 0 outside) and the friction
-    demand |Fx| / Fz (inf while it would pull)."""
     FOOT = (0.04, 0.10)
     """m behind (heel) and ahead of (toe) the ankle: the biped's foot, for the stance leg's
     centre-of-pressure margin (the paper's leg has no foot dimensions)."""
 
-    def _observed_names(self) -> dict[str, int]:
-        """Per-leg variable name (without the leg prefix) -> position in an observation row."""
-        names = {f"q_{j}": Q + i for i, j in enumerate(JOINT_NAMES)}
-        names.update({f"qd_{j}": QD + i for i, j in enumerate(JOINT_NAMES)})
-        for m in self.scenario.used_muscles:
-            names[f"x_joint_{m}"] = X_JOINT + MUSCLES.index(m)
-            names[f"v_joint_{m}"] = V_JOINT + MUSCLES.index(m)
-        names.update({"knee_x": KNEE, "knee_z": KNEE + 1, "ankle_x": ANKLE, "ankle_z": ANKLE + 1})
-        return names
-
-    def _command_names(self) -> dict[str, int]:
-        """Per-leg variable name (without the leg prefix) -> position in a command row."""
-        names = {f"q_{j}_planned": Q_DES + i for i, j in enumerate(JOINT_NAMES)}
-        names.update({f"tau_{j}": TAU + i for i, j in enumerate(JOINT_NAMES)})
-        names.update({f"T{i + 1}": T_MUSCLE + i for i in range(5)})
-        names.update({f"f_ref_{m}": FORCE + i for i, m in enumerate(MUSCLES)})
-        for m in self.scenario.used_muscles:
-            names[f"x_ref_{m}"] = X_REF + MUSCLES.index(m)
-            names[f"v_ref_{m}"] = V_REF + MUSCLES.index(m)
-        names["torque_error"] = TORQUE_ERROR
-        names["phase"] = PHASE
-        return names
+    HIP_PLANNED, F_KNOWN, STANCE_LEG, HIP_DEVIATION = (STANCE_BODY.offset(n) for n in (
+        "hip_x_planned", "F_known_x", "stance_leg", "hip_deviation"))
+    """Offsets in the body row (`STANCE_BODY`)."""
 
     def _known_force(self, t: float) -> tuple[float, float]:
         return push_force(self.scenario, t, compensated_only=True)
@@ -312,10 +274,9 @@ class LegComponent(PythonComponent):
     def _reset(self, t0: float) -> None:
         np.copyto(self.values, self._initial)
         self._forces.fill(0.0)
-        self.simulator = Simulator(self.params, self.gait, legs=self.scenario.legs)
+        self.simulator = Simulator(self.params, self.gait)
         self.simulator.time = t0
-        self.controller = Controller(self.params, self.gait, self.control, legs=self.scenario.legs,
-                                     known_force=self._known_force)
+        self.controller = Controller(self.params, self.gait, self.control, known_force=self._known_force)
         self._publish(t0)
         self._start = self.values.copy()
 
@@ -324,8 +285,9 @@ class LegComponent(PythonComponent):
         return float(self._start[self.index(name)])
 
     def initial_cable_positions(self) -> np.ndarray:
-        """Motor cable references x0 (m) at the start time, shape (legs, used muscles)."""
-        return self._start[self._x_ref]
+        """Motor cable references x0 (m) at the start time, shape (1, used muscles)."""
+        at = self.index(COMMAND.columns[0]) + COMMAND.offset("x_ref")
+        return self._start[at + self._used].reshape(1, -1)
 
     def setup(self, start_time: float, stop_time: float) -> None:
         self._reset(start_time)
@@ -334,18 +296,17 @@ class LegComponent(PythonComponent):
     def _publish(self, t: float) -> None:
         """Controller at time t from the current state; write every output (the muscle
         torques from the forces of the step just taken)."""
-        sim = self.simulator
+        sim, b = self.simulator, self._body
         observed, hip = sim.observe(self._observed, self._hip)
         known = self._known_force(t)
-        self.controller.commands_into(t, observed[:, Q:QD], observed[:, QD:X_JOINT], known, self._commands)
+        self.controller.commands_into(t, observed[:, :3], observed[:, 3:6], known, self._commands)
         np.dot(self._forces, self._MT, out=self._tau_m)
-        self._hip_plan[:] = planned_hip_position(self.gait, t)
-        self._F_known[:] = known
-        self._stance_leg[0] = sim.stance
-        self._hip_deviation[0] = np.hypot(hip[0] - self._hip_plan[0], hip[1] - self._hip_plan[1])
-        if self.scenario.legs == 1:
-            self._ankle_reaction()
-        self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
+        plan = planned_hip_position(self.gait, t)
+        b[self.HIP_PLANNED], b[self.HIP_PLANNED + 1] = plan
+        b[self.F_KNOWN], b[self.F_KNOWN + 1] = known
+        b[self.STANCE_LEG] = 0.0
+        b[self.HIP_DEVIATION] = np.hypot(hip[0] - plan[0], hip[1] - plan[1])
+        self._ankle_reaction()
 
     def exit_initialization(self) -> None:
         """The muscle forces are known now (initialisation passed them in): publish the
@@ -353,23 +314,20 @@ class LegComponent(PythonComponent):
         which `_reset` could only compute from zero forces."""
         self._take_forces()
         np.dot(self._forces, self._MT, out=self._tau_m)
-        if self.scenario.legs == 1:
-            self._ankle_reaction()
-        self.values.put(self._to, self._buffer.take(self._from, out=self._outputs))
+        self._ankle_reaction()
 
     def _take_forces(self) -> None:
-        self._forces[:, self._used] = self.values.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
+        self._forces[0, self._used] = self._muscle_forces
 
     def _ankle_reaction(self) -> None:
         """The pinned ankle's constraint force (`leg.base_reaction`, the chain's accelerations
         from the muscle forces and the external force held over the step just taken) and the
         centre of pressure x_ankle + tau_ankle / Fz of a massless flat foot on the ground
         carrying it: its moment balance about the ankle, which is on the ground (z = 0)."""
-        sim, F = self.simulator, (self.values[self._F[0]], self.values[self._F[1]])
-        stance = sim.chains[Phase.STANCE]
+        sim, F = self.simulator, (self._F[0], self._F[1])
         rates = sim.derivative(sim.y, self._forces, F)
-        fx, fz = base_reaction(stance, sim.y[0:2], sim.y[2:4], rates[2:4], F)
-        ankle_x = self._observed[0, ANKLE]
+        fx, fz = base_reaction(sim.chain, sim.y[0:2], sim.y[2:4], rates[2:4], F)
+        ankle_x = self._observed[0, OBSERVED.offset("ankle_x")]
         tau_ankle = self._tau_m[0, 2]
         self._ankle[0], self._ankle[1] = fx, fz
         cop = ankle_x + tau_ankle / fz if fz > 0 else np.nan
@@ -378,21 +336,19 @@ class LegComponent(PythonComponent):
         self._ankle[4] = abs(fx) / fz if fz > 0 else np.inf
 
     def step(self, time: float, step_size: float) -> None:
-        v = self.values
         self._take_forces()
-        self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
+        self.simulator.step(self._forces, step_size, (self._F[0], self._F[1]))
         self._publish(time + step_size)
 
     # The simulator keeps state outside self.values: save and restore it too.
     def get_state(self, reuse=None):
         s = self.simulator
-        return (self.values.copy(), s.y.copy(), s.time, s.step_index, s.stance, s.foot.copy())
+        return self.values.copy(), s.y.copy(), s.time
 
     def set_state(self, state) -> None:
-        values, y, t, k, stance, foot = state
-        s = self.simulator
+        values, y, t = state
         super().set_state(values)
-        s.y, s.time, s.step_index, s.stance, s.foot = y.copy(), t, k, stance, foot.copy()
+        self.simulator.y, self.simulator.time = y.copy(), t
 
 
 class StiffnessControlledLeg(LegComponent):
@@ -402,29 +358,21 @@ class StiffnessControlledLeg(LegComponent):
     controller's next commands. Outputs the estimate (F_est_x, F_est_z) and the pretension
     of pairs 1..4."""
 
-    OUTPUTS = ("F_est_x", "F_est_z", "pretension_1", "pretension_2", "pretension_3", "pretension_4")
-
     def _reset(self, t0: float) -> None:
         s = self.scenario.stiffness_control
         self.stiffness = StiffnessControl(
-            self.simulator_chain(), self.params.r, tuple(self.scenario.co_contraction),
+            chain(self.params, Phase.STANCE), self.params.r, tuple(self.scenario.co_contraction),
             StiffnessControlParameters(gain=s.gain, max_pretension=s.max_pretension, threshold=s.threshold,
                                        rise_time=s.rise_time, fall_time=s.fall_time, filter_time=s.filter_time))
         super()._reset(t0)
         self._write_stiffness(self.stiffness.base)
 
-    def simulator_chain(self):
-        return chains(self.params, self.scenario.legs)[Phase.STANCE]
-
     def _write_stiffness(self, pretension: np.ndarray) -> None:
-        values = [*self.stiffness.estimator.estimate, *pretension]
-        for name, value in zip(self.OUTPUTS, values):
-            self.values[self.index(name)] = value
+        self._block["stiffness"][:] = [*self.stiffness.estimator.estimate, *pretension]
 
     def step(self, time: float, step_size: float) -> None:
-        v = self.values
-        self._forces[:, self._used] = v.take(self._f, out=self._muscle_forces.reshape(self._f.shape))
-        self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
+        self._take_forces()
+        self.simulator.step(self._forces, step_size, (self._F[0], self._F[1]))
         ch = self.stiffness.chain
         joints = list(ch.joints)
         state = self.simulator.observe()[0][0]
@@ -463,35 +411,26 @@ class JointDriveLeg(LegComponent):
         self._k_gear = k_gear
         self._joints = np.array([JOINT_NAMES.index(j) for j in driven_joints(scenario)], dtype=np.intp)
         self._pairs = [tuple(MUSCLES.index(m) for m in self.PAIRS[j]) for j in driven_joints(scenario)]
-        self._drive_io: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         super().__init__(scenario, muscle_defaults, name)
-
-    def _io(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Value indices of the drive torques (in), output-angle and speed references (out)."""
-        if self._drive_io is None:
-            joints = driven_joints(self.scenario)
-            self._drive_io = tuple(np.array([self.index(f"{kind}_{j}") for j in joints], dtype=np.intp)
-                                   for kind in ("tau_drive", "q_ref", "w_ref"))
-        return self._drive_io
 
     def initial_drive_references(self) -> np.ndarray:
         """Output-angle (rad) and speed (rad/s) references at the start time, shape (2,
         driven joints)."""
-        return np.vstack([self._start[self._io()[1]], self._start[self._io()[2]]])
+        at = self.index(f"q_ref_{driven_joints(self.scenario)[0]}")
+        return self._start[at:at + 2 * len(self._joints)].reshape(2, -1)
 
     def _publish(self, t: float) -> None:
         super()._publish(t)
-        _, q_ref, w_ref = self._io()
+        references = self._block["drive_references"].reshape(2, -1)
         row, command = self._observed[0], self._commands[0]
-        self.values[q_ref] = row[Q + self._joints] + command[TAU + self._joints] / self._k_gear
-        self.values[w_ref] = row[QD + self._joints]
+        references[0] = row[Q + self._joints] + command[TAU + self._joints] / self._k_gear
+        references[1] = row[QD + self._joints]
 
     def step(self, time: float, step_size: float) -> None:
-        v = self.values
         r = self.params.r
-        for (e, f), tau in zip(self._pairs, v[self._io()[0]]):
+        for (e, f), tau in zip(self._pairs, self._block["drive_torques"]):
             self._forces[0, e], self._forces[0, f] = max(tau, 0.0) / r, max(-tau, 0.0) / r
-        self.simulator.step(self._forces, step_size, (v[self._F[0]], v[self._F[1]]))
+        self.simulator.step(self._forces, step_size, (self._F[0], self._F[1]))
         self._publish(time + step_size)
 
 
@@ -760,35 +699,30 @@ def build(s: Scenario, base: Path | None = None) -> Built:
 
 
 def default_outputs(s: Scenario) -> tuple[str, ...]:
-    """Figures 5-10: joint angles (actual, planned), joint torques (asked, delivered by the
+    """Figures 5-10, columns of the stance leg's layouts (`leg_blocks`) in the figures'
+    order: hip (actual, planned, distance), external force; the ankle force and centre of
+    pressure; joint angles (actual, planned), joint torques (asked, delivered by the
     muscles), muscle torques T1..T5, force references and forces, cable references and
-    positions, voltages, currents, slack flags, stretch, hip (actual, planned, distance),
-    external force; the stance leg's ankle force and centre of pressure. Walking:
-    `biped.biped_default_outputs`, derived from the biped component's layouts."""
+    positions, voltages, currents, slack flags, stretch. Walking: `biped.biped_default_outputs`,
+    derived from the biped component's layouts."""
     if s.leg == "walking":
         return biped_default_outputs(s, muscle_tag)
-    out = ["leg.hip_x", "leg.hip_z", "leg.hip_x_planned", "leg.hip_z_planned", "leg.hip_deviation",
-           "leg.F_ext_x", "leg.F_ext_z", "leg.stance_leg"]
-    if s.legs == 1:
-        out += ["leg.ankle_Fx", "leg.ankle_Fz", "leg.cop_x"]
-    for j in range(s.legs):
-        p = leg_prefix(s, j)
-        out.append(f"leg.{p}phase")
-        for jn in JOINT_NAMES:
-            out += [f"leg.{p}q_{jn}", f"leg.{p}q_{jn}_planned", f"leg.{p}tau_{jn}", f"leg.{p}tau_{jn}_muscles"]
-        out += [f"leg.{p}T{i}" for i in range(1, 6)]
-        out += [f"leg.{p}{pt}_{c}" for pt in ("knee", "ankle") for c in ("x", "z")]
-        out.append(f"leg.{p}torque_error")
-        for m in s.used_muscles:
-            tag = muscle_tag(s, j, m)
-            out += [f"leg.{p}f_ref_{m}", f"muscle_{tag}.f", f"leg.{p}x_ref_{m}", f"drive_{tag}.x",
-                    f"leg.{p}x_joint_{m}", f"drive_{tag}.V", f"drive_{tag}.V_demand", f"drive_{tag}.i",
-                    f"muscle_{tag}.stretch", f"muscle_{tag}.slack"]
-        if s.stiffness_control is not None:
-            out += [f"leg.{name}" for name in StiffnessControlledLeg.OUTPUTS]
-        for jn in driven_joints(s):
-            out += [f"leg.{p}q_ref_{jn}", f"drive_{jn}.q_out", f"drive_{jn}.tau", f"drive_{jn}.V",
-                    f"drive_{jn}.V_demand", f"drive_{jn}.i"]
+    unrecorded = ("hip_vx", "hip_vz", "F_known_x", "F_known_z", "stance_leg")
+    out = [f"leg.{c}" for c in STANCE_BODY.columns if c not in unrecorded]
+    out += [f"leg.{c}" for c in (*INPUTS.columns, "stance_leg", "ankle_Fx", "ankle_Fz", "cop_x", "phase")]
+    for jn in JOINT_NAMES:
+        out += [f"leg.q_{jn}", f"leg.q_{jn}_planned", f"leg.tau_{jn}", f"leg.tau_{jn}_muscles"]
+    out += [f"leg.T{i}" for i in range(1, 6)]
+    out += [f"leg.{pt}_{c}" for pt in ("knee", "ankle") for c in ("x", "z")]
+    out.append("leg.torque_error")
+    for m in s.used_muscles:
+        out += [f"leg.f_ref_{m}", f"muscle_{m}.f", f"leg.x_ref_{m}", f"drive_{m}.x", f"leg.x_joint_{m}",
+                f"drive_{m}.V", f"drive_{m}.V_demand", f"drive_{m}.i", f"muscle_{m}.stretch", f"muscle_{m}.slack"]
+    if s.stiffness_control is not None:
+        out += [f"leg.{name}" for name in STIFFNESS.columns]
+    for jn in driven_joints(s):
+        out += [f"leg.q_ref_{jn}", f"drive_{jn}.q_out", f"drive_{jn}.tau", f"drive_{jn}.V",
+                f"drive_{jn}.V_demand", f"drive_{jn}.i"]
     return tuple(out)
 
 

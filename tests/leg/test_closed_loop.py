@@ -1,5 +1,5 @@
 """End to end with ideal muscles (force = reference): the controller drives the forward
-simulator, the paper's single stance leg and a four-step walk, under a 100 N push."""
+simulator of the paper's single stance leg under a 100 N push."""
 
 import numpy as np
 import pytest
@@ -11,41 +11,34 @@ from cosim.leg import (
     DistributionParameters,
     GaitParameters,
     LegParameters,
-    Phase,
     Push,
     Simulator,
     hip,
     moment_arms,
     total_stretch,
 )
-from cosim.leg.trajectory import foothold
-
 H = 1e-3  # communication step (s)
 STANCE = GaitParameters(step_period=1.0, n_steps=1)
 WALK = GaitParameters()
 PUSH = Push(force=(100.0, 0.0), start=0.3)
 
 
-def run(params, gait, legs, known, method="qp"):
+def run(params, gait, known, method="qp"):
     control = ControlParameters(distribution=DistributionParameters(method=method))
-    ctl = Controller(params, gait, control, legs=legs, known_force=PUSH if known else None)
-    sim = Simulator(params, gait, legs=legs)
-    log = {"dev": [], "cmds": [], "feet": [], "swing_z": []}
+    ctl = Controller(params, gait, control, known_force=PUSH if known else None)
+    sim = Simulator(params, gait)
+    log = {"dev": [], "cmds": []}
     for i in range(int(round(gait.duration / H))):
         t = i * H
         cmds = ctl(t, sim.legs)
         sim.step(np.array([c.forces for c in cmds]), H, PUSH(t))
-        if legs == 2:
-            log["swing_z"].append(sim.swing_foot()[1])
-            if sim.foot[0] not in log["feet"]:
-                log["feet"].append(sim.foot[0])
         log["dev"].append(np.linalg.norm(sim.hip[0] - hip(gait, (i + 1) * H).p))
         log["cmds"].append(cmds)
     return sim, log
 
 
 def test_stance_leg_holds_its_path_under_a_known_push_and_T5_tightens_when_needed():
-    sim, log = run(LegParameters(), STANCE, 1, known=True)
+    sim, log = run(LegParameters(), STANCE, known=True)
     assert max(log["dev"]) < 1e-4  # measured 1.7e-5 m
     t = np.arange(len(log["cmds"])) * H
     T5 = np.array([c[0].muscle_torques[4] for c in log["cmds"]])
@@ -60,40 +53,29 @@ def test_stance_leg_holds_its_path_under_a_known_push_and_T5_tightens_when_neede
 
 def test_stance_leg_rejects_an_unknown_push_by_feedback_alone():
     # the controller does not know the push; a 10 kg body makes the disturbance finite
-    sim, log = run(LegParameters(body_mass=10.0), STANCE, 1, known=False)
+    sim, log = run(LegParameters(body_mass=10.0), STANCE, known=False)
     dev = np.array(log["dev"])
     t = np.arange(len(dev)) * H
     assert dev[t < PUSH.start].max() < 1e-4
     assert 1e-3 < dev.max() < 0.035  # measured 0.024 m: PD stiffness, no integral action
 
 
-def test_two_legs_walk_four_steps_under_a_known_push():
-    sim, log = run(LegParameters(), WALK, 2, known=True)
-    assert max(log["dev"]) < 5e-4  # measured 1.6e-4 m
-    # three touchdowns, each within 1 mm of the planned foothold
-    assert len(log["feet"]) == WALK.n_steps
-    np.testing.assert_allclose(log["feet"], [foothold(WALK, k)[0] for k in range(WALK.n_steps)], atol=1e-3)
-    assert min(log["swing_z"]) > -1e-3
-    phases = [tuple(c.phase for c in cmds) for cmds in log["cmds"][:: int(WALK.step_period / H)]]
-    assert phases == [(Phase.STANCE, Phase.SWING), (Phase.SWING, Phase.STANCE)] * 2
-
-
 @pytest.mark.parametrize("method", ["minimum_norm", "infinity_norm"])
-def test_other_distributions_also_walk_with_ideal_muscles(method):
-    sim, log = run(LegParameters(), WALK, 2, known=True, method=method)
-    assert max(log["dev"]) < 5e-4
+def test_other_distributions_also_hold_the_stance_leg_with_ideal_muscles(method):
+    sim, log = run(LegParameters(), STANCE, known=True, method=method)
+    assert max(log["dev"]) < 1e-4
     if method == "minimum_norm":  # unbounded: the biarticular extensor would have to push
         assert any("e5" in c.report.push for cmds in log["cmds"] for c in cmds)
 
 
 def test_motor_references_give_the_force_at_the_measured_joint_displacement():
     params = LegParameters()
-    ctl = Controller(params, WALK, known_force=PUSH)
-    sim = Simulator(params, WALK)
+    ctl = Controller(params, STANCE, known_force=PUSH)
+    sim = Simulator(params, STANCE)
     M = moment_arms(params.r)
     mp = ControlParameters().muscle
     prev, err = None, []
-    for i in range(300):
+    for i in range(int(round(STANCE.duration / H))):
         cmds = ctl(i * H, sim.legs)
         for c, s in zip(cmds, sim.legs):
             np.testing.assert_allclose(c.motor_position - M.T @ s.q, total_stretch(c.forces, mp), atol=1e-15)
@@ -107,9 +89,9 @@ def test_motor_references_give_the_force_at_the_measured_joint_displacement():
     # force reference has a kink there; worst seen 8e-3 m/s at one step); the rate uses
     # the feedforward force only
     speed = np.max(np.abs(cmds[0].motor_velocity))
-    assert np.percentile(err, 95) < 0.02 * speed  # measured 1.1 %: feedback moves the force off the plan
+    assert np.percentile(err, 95) < 0.02 * speed  # measured 0.8 %: feedback moves the force off the plan
 
 
 def test_a_single_stance_leg_needs_a_one_step_gait():
     with pytest.raises(ValueError, match="n_steps"):
-        Controller(LegParameters(), WALK, legs=1)
+        Controller(LegParameters(), WALK)

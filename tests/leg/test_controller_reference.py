@@ -1,6 +1,6 @@
 """The float-kernel controller against a straightforward numpy computation of the same
 law (pinv/svd/solve/lsq_linear on the full matrices, the plan evaluated three times),
-to 1e-10 on random states, for every distribution method, one and two legs."""
+to 1e-10 on random states, for every distribution method (the paper's stance leg)."""
 
 import numpy as np
 import pytest
@@ -17,7 +17,7 @@ from cosim.leg import (
     MuscleParameters,
     Phase,
     UnreachableError,
-    chains,
+    chain,
 )
 from cosim.leg.muscles import TORQUE_MAP, moment_arms
 
@@ -61,19 +61,12 @@ def ik(ch, p):
     return np.array(ch.signs) * (np.array([qa, qb]) - np.array(ch.offsets))
 
 
-def target(gait, phase, k, t):
-    """Tip path (p, v, a) relative to the base and the base acceleration, written out."""
+def target(gait, t):
+    """The stance leg's tip path (p, v, a): the hip relative to the ankle, and the base's
+    acceleration (0), written out."""
     L, T, v = gait.step_length, gait.step_period, gait.step_length / gait.step_period
     hip = np.array([-L / 2 + v * t, gait.hip_height])
-    if phase is Phase.STANCE:
-        return hip - [k * L, 0], np.array([v, 0.0]), np.zeros(2), np.zeros(2)
-    s = t / T - k
-    x = 2 * L * np.array([10 * s**3 - 15 * s**4 + 6 * s**5, (30 * s**2 - 60 * s**3 + 30 * s**4) / T,
-                          (60 * s - 180 * s**2 + 120 * s**3) / T**2])
-    uu = s * (1 - s)
-    z = gait.clearance * 16 * np.array([uu**2, 2 * uu * (1 - 2 * s) / T, 2 * ((1 - 2 * s) ** 2 - 2 * uu) / T**2])
-    return (np.array([(k - 1) * L + x[0], z[0]]) - hip, np.array([x[1], z[1]]) - [v, 0], np.array([x[2], z[2]]),
-            np.zeros(2))
+    return hip, np.array([v, 0.0]), np.zeros(2), np.zeros(2)
 
 
 def torque(ch, q, qd, qdd, F, a_base):
@@ -108,15 +101,14 @@ def distribute(tau, phase, dp):
     return T, f
 
 
-def reference_command(ctl, leg, t, state):
+def reference_command(ctl, t, state):
     c, gait = ctl.control, ctl.gait
-    k = min(int(np.floor(t / gait.step_period + 1e-9)), gait.n_steps - 1)
-    phase = Phase.STANCE if k % 2 == leg else Phase.SWING
-    ch = chains(P, ctl.legs)[phase]
-    F = np.asarray(ctl.known_force(t), dtype=float) if phase is Phase.STANCE else np.zeros(2)
+    phase = Phase.STANCE
+    ch = chain(P, phase)
+    F = np.asarray(ctl.known_force(t), dtype=float)
 
     def plan(s):
-        p, v, a, a_base = target(gait, phase, k, s)
+        p, v, a, a_base = target(gait, s)
         q = ik(ch, p)
         J, _, _, _, _ = terms(ch, q, np.zeros(2))
         qd = np.linalg.solve(J, v)
@@ -145,41 +137,36 @@ def reference_command(ctl, leg, t, state):
 
 
 @pytest.mark.parametrize("method", ["qp", "minimum_norm", "infinity_norm"])
-@pytest.mark.parametrize("legs", [1, 2])
-def test_controller_equals_the_straightforward_computation(method, legs):
-    gait = GaitParameters(step_period=1.0, n_steps=1) if legs == 1 else GaitParameters()
+def test_controller_equals_the_straightforward_computation(method):
+    gait = GaitParameters(step_period=1.0, n_steps=1)
     dp = DistributionParameters(method=method, pretension=(15.0, 5.0, 0.0, 30.0), force_limit=900.0)
     control = ControlParameters(distribution=dp, muscle=MuscleParameters(K3=2e6))
-    ctl = Controller(P, gait, control, legs=legs, known_force=lambda t: (80.0 * np.sin(t), -20.0))
+    ctl = Controller(P, gait, control, known_force=lambda t: (80.0 * np.sin(t), -20.0))
+    ch = chain(P, Phase.STANCE)
     h = 1e-3
     saturated = 0
     for i in range(int(gait.duration / h) - 1):
         t = i * h  # consecutive steps, as in a co-simulation: the plan cache is exercised
         if i % 7:  # ... and every 7th step compared (the others only warm the cache)
-            ctl(t, [LegState(np.array([0.1, 0.3, np.pi / 2 - 0.4]), np.zeros(3))] * legs)
+            ctl(t, [LegState(np.array([0.1, 0.3, np.pi / 2 - 0.4]), np.zeros(3))])
             continue
-        states = []
-        for leg in range(legs):
-            k = min(int(t / gait.step_period + 1e-9), gait.n_steps - 1)
-            phase = Phase.STANCE if k % 2 == leg else Phase.SWING
-            ch = chains(P, legs)[phase]
-            q2 = ik(ch, target(gait, phase, k, t)[0]) + RNG.normal(scale=0.02, size=2)  # off the plan
-            q = np.zeros(3)
-            q[list(ch.joints)] = q2
-            q[ch.free_joint] = np.pi / 2 - q2.sum()
-            qd = RNG.normal(scale=0.5, size=3)
-            qd[ch.free_joint] = -qd[list(ch.joints)].sum()
-            states.append(LegState(q, qd))
-        for leg, (cmd, state) in enumerate(zip(ctl(t, states), states)):
-            phase, T, f, x, xd, tau, idx = reference_command(ctl, leg, t, state)
-            assert cmd.phase is phase
-            scale = 1 + np.max(np.abs(f))
-            for got, want in ((cmd.muscle_torques, T), (cmd.forces, f), (cmd.tau[idx], tau)):
-                np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * scale)
-            np.testing.assert_allclose(cmd.motor_position, x, rtol=0, atol=1e-10)
-            np.testing.assert_allclose(cmd.motor_velocity, xd, rtol=0, atol=1e-10 * (1 + np.max(np.abs(xd))))
-            assert cmd.report.push == tuple(m for m, fi in zip(MUSCLES, f) if fi < -1e-9)
-            saturated += cmd.report.torque_error > 1e-9
+        q2 = ik(ch, target(gait, t)[0]) + RNG.normal(scale=0.02, size=2)  # off the plan
+        q = np.zeros(3)
+        q[list(ch.joints)] = q2
+        q[ch.free_joint] = np.pi / 2 - q2.sum()
+        qd = RNG.normal(scale=0.5, size=3)
+        qd[ch.free_joint] = -qd[list(ch.joints)].sum()
+        state = LegState(q, qd)
+        (cmd,) = ctl(t, [state])
+        phase, T, f, x, xd, tau, idx = reference_command(ctl, t, state)
+        assert cmd.phase is phase
+        scale = 1 + np.max(np.abs(f))
+        for got, want in ((cmd.muscle_torques, T), (cmd.forces, f), (cmd.tau[idx], tau)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(cmd.motor_position, x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(cmd.motor_velocity, xd, rtol=0, atol=1e-10 * (1 + np.max(np.abs(xd))))
+        assert cmd.report.push == tuple(m for m, fi in zip(MUSCLES, f) if fi < -1e-9)
+        saturated += cmd.report.torque_error > 1e-9
     if method == "qp":  # both the exact split and the out-of-reach fallback were met
         assert 0 < saturated
 
@@ -189,7 +176,7 @@ def test_out_of_reach_names_the_planned_target():
     of the one-step stance plan extrapolated to 1.5 s: x = -L/2 + L t / T, z = H), not with
     the stand-in that keeps the kernel's arithmetic finite. First at t, then at t + rate_step."""
     gait = GaitParameters(step_length=0.1, step_period=1.0, n_steps=1, hip_height=0.394)
-    ctl = Controller(LegParameters(), gait, ControlParameters(), legs=1)
+    ctl = Controller(LegParameters(), gait, ControlParameters())
     stand = LegState(np.array([0.1, 0.3, np.pi / 2 - 0.4]), np.zeros(3))
     edge = (np.sqrt(0.4**2 - 0.394**2) + 0.05) / 0.1  # s: the hip leaves the 0.4 m reach
     for t, x in ((1.5, -0.05 + 0.1 * 1.5), (edge - 5e-4, -0.05 + 0.1 * (edge + 5e-4))):

@@ -240,7 +240,7 @@ def test_passive_stance_leg_conserves_energy():
     gait = GaitParameters(step_period=1.0, n_steps=1)
     ch = chain(P, Phase.STANCE)
     start = LegState(*full_angles(ch, np.array([-1.2, 0.9]), np.zeros(2)))
-    sim = Simulator(P, gait, legs=1, legs0=(start,))
+    sim = Simulator(P, gait, legs0=(start,))
     E0 = mechanical_energy(ch, sim.y[:2], sim.y[2:])
     drift, travel = 0.0, 0.0
     for _ in range(10000):  # 10 s at 1 ms
@@ -252,11 +252,11 @@ def test_passive_stance_leg_conserves_energy():
 
 
 def test_simulator_is_deterministic():
-    gait = GaitParameters()
+    gait = GaitParameters(step_period=1.0, n_steps=1)
     runs = []
     for _ in range(2):
-        sim = Simulator(P, gait, legs=2)
-        f = np.linspace(0, 50, 18).reshape(2, 9)
+        sim = Simulator(P, gait)
+        f = np.linspace(0, 50, 9).reshape(1, 9)
         for _ in range(200):
             sim.step(f, 1e-3, (10.0, 0.0))
         runs.append(sim.y.copy())

@@ -16,8 +16,8 @@ def estimation_error(h: float, push: np.ndarray) -> np.ndarray:
     """Estimate minus push (N) after 20 ms of the simulator (RK4 of the chain under muscle
     forces and a known hip force, step h); the estimator sees only the angles, the rates
     and the muscle forces."""
-    sim = Simulator(PARAMS, GaitParameters(n_steps=1, step_period=1.0), legs=1)
-    ch = sim.chains[Phase.STANCE]
+    sim = Simulator(PARAMS, GaitParameters(n_steps=1, step_period=1.0))
+    ch = sim.chain
     joints = list(ch.joints)
     M = moment_arms(PARAMS.r)
     estimator = PushEstimator(ch, filter_time=0.0)
@@ -40,7 +40,7 @@ def test_estimator_recovers_a_push_on_the_simulated_leg_to_first_order_in_the_st
 
 
 def test_pretension_follows_the_push_and_falls_after_it():
-    ch = Simulator(PARAMS, GaitParameters(n_steps=1, step_period=1.0), legs=1).chains[Phase.STANCE]
+    ch = Simulator(PARAMS, GaitParameters(n_steps=1, step_period=1.0)).chain
     p = StiffnessControlParameters(gain=0.5, max_pretension=400.0, threshold=5.0, rise_time=0.01, fall_time=0.05,
                                    filter_time=0.0)
     control = StiffnessControl(ch, PARAMS.r, (0.0, 10.0, 0.0, 10.0), p)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cosim.leg import GaitParameters, LegParameters, Phase, chain, hip, inverse_kinematics, stance_target, swing_foot, swing_target
-from cosim.leg.trajectory import foothold, stance_leg, step_index
+from cosim.leg import GaitParameters, LegParameters, Phase, chain, hip, inverse_kinematics, stance_target, swing_foot
+from cosim.leg.trajectory import step_index
 
 GAIT = GaitParameters()
 P = LegParameters()
@@ -29,8 +29,9 @@ def test_swing_foot_mean_speed_is_twice_the_hips_and_it_lands_softly():
         assert mean(vx) == pytest.approx(2 * mean(hx), rel=1e-6)
         for s in (k * T, (k + 1) * T):
             np.testing.assert_allclose(swing_foot(GAIT, k, s).v, 0, atol=1e-12)
-        np.testing.assert_allclose(swing_foot(GAIT, k, k * T).p, foothold(GAIT, k - 1), atol=1e-12)
-        np.testing.assert_allclose(swing_foot(GAIT, k, (k + 1) * T).p, foothold(GAIT, k + 1), atol=1e-12)
+        L = GAIT.step_length  # from foothold k - 1 to foothold k + 1, on the ground
+        np.testing.assert_allclose(swing_foot(GAIT, k, k * T).p, [(k - 1) * L, 0.0], atol=1e-12)
+        np.testing.assert_allclose(swing_foot(GAIT, k, (k + 1) * T).p, [(k + 1) * L, 0.0], atol=1e-12)
         z = np.array([swing_foot(GAIT, k, s).p[1] for s in t])
         assert z.min() >= 0 and z.max() == pytest.approx(GAIT.clearance)
 
@@ -43,13 +44,9 @@ def test_path_rates_are_derivatives_of_the_positions():
             np.testing.assert_allclose(path(t).a, (path(t + dt).v - path(t - dt).v) / (2 * dt), atol=1e-5)
 
 
-def test_swing_targets_are_reachable_and_legs_alternate():
-    ch = chain(P, Phase.SWING)
-    for k in range(GAIT.n_steps):
-        for t in np.linspace(k, k + 1, 101) * GAIT.step_period:
-            inverse_kinematics(ch, swing_target(GAIT, k, t).p)
-    assert [stance_leg(GAIT, step_index(GAIT, (k + 0.5) * GAIT.step_period)) for k in range(4)] == [0, 1, 0, 1]
-    assert step_index(GAIT, GAIT.step_period) == 1  # a step owns its start instant
+def test_a_step_owns_its_start_instant():
+    assert [step_index(GAIT, (k + 0.5) * GAIT.step_period) for k in range(4)] == [0, 1, 2, 3]
+    assert step_index(GAIT, GAIT.step_period) == 1
 
 
 def test_invalid_gait_is_rejected():

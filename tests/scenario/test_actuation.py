@@ -42,7 +42,7 @@ def test_a_joint_drive_torque_reaches_the_leg_dynamics_unchanged():
     integral of the chain's forward dynamics under those torques (scipy, tight)."""
     scenario = parse(GOOD + "actuation: conventional\n")[0]
     leg = JointDriveLeg(scenario, {"K": 3000.0, "K3": 0.0, "K_tendon": 1e5}, k_gear=1000.0)
-    ch = leg.simulator.chains[Phase.STANCE]
+    ch = leg.simulator.chain
     joints = list(ch.joints)  # (ankle, knee)
     q0, qd0 = leg.simulator.observe()[0][0, :3][joints], leg.simulator.observe()[0][0, 3:6][joints]
     tau = np.array([3.0, -2.0])  # N m on (ankle, knee)
