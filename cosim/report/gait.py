@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cosim.leg import MUSCLES
+from cosim.scenario.schema import MUSCLES
 
 from .results import Results
 

@@ -17,9 +17,8 @@ import numpy as np
 import pandas as pd
 
 from cosim.errors import UserError
-from cosim.leg import MUSCLES
 from cosim.scenario.run import sidecar_path
-from cosim.scenario.schema import Scenario, default_gains
+from cosim.scenario.schema import MUSCLES, Scenario, default_gains
 
 
 class ResultsError(UserError):
