@@ -266,9 +266,11 @@ class BipedParameters:
 
 # -- float kernels ----------------------------------------------------------------------
 # p = BipedParameters.packed. Frames: origin (m), absolute angle (rad) and its cosine and
-# sine of every body, frame[i] = (x, z, angle, cos, sin) (FRAME_SIZE columns). Motion subspaces s[i] = (omega, v_x, v_z) of coordinate i about
-# the world origin. Spatial inertia about the origin of a body of mass m, centre c, inertia
-# I_c: [[I_c + m |c|^2, -m c_z, m c_x], [-m c_z, m, 0], [m c_x, 0, m]].
+# sine of every body, frame[i] = (x, z, angle, cos, sin) (FRAME_SIZE columns: the points,
+# centres of mass and Jacobians read the cosine and sine instead of recomputing them).
+# Motion subspaces s[i] = (omega, v_x, v_z) of coordinate i about the world origin. Spatial
+# inertia about the origin of a body of mass m, centre c, inertia I_c:
+# [[I_c + m |c|^2, -m c_z, m c_x], [-m c_z, m, 0], [m c_x, 0, m]].
 
 
 @kernel

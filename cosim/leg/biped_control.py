@@ -47,7 +47,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .biped import FRAME_SIZE, GRAVITY, POINT_INDEX, _bias_forces, _frames, _mass_matrix, _point, _point_bias_acceleration, _point_jacobian, BipedParameters
+from .biped import (
+    FRAME_SIZE, GRAVITY, POINT_INDEX, BipedParameters, _bias_forces, _frames, _mass_matrix, _point,
+    _point_bias_acceleration, _point_jacobian,
+)
 from .controller import COMMAND
 from .distribution import A3, PINV3, PRETENSION3, R3, DistributionParameters, _split3, distributor3
 from .jit import kernel
@@ -324,8 +327,8 @@ W_FRAME, W_S, W_ACC, W_M, W_H, W_JC, W_BC, W_J, W_QDD, W_R, W_A, W_X, W_SHIFTED,
 @kernel
 def _views(work: np.ndarray) -> _Workspace:
     """The workspace's arrays as views of `work` (layout WORKSPACE)."""
-    return _Workspace(work[W_FRAME:W_FRAME + 9 * FRAME_SIZE].reshape((9, FRAME_SIZE)), work[W_S:W_S + 27].reshape((9, 3)),
-                      work[W_ACC:W_ACC + 27].reshape((9, 3)), work[W_M:W_M + 81].reshape((9, 9)), work[W_H:W_H + 9],
+    return _Workspace(work[W_FRAME:W_FRAME + 9 * FRAME_SIZE].reshape((9, FRAME_SIZE)),
+                      work[W_S:W_S + 27].reshape((9, 3)), work[W_ACC:W_ACC + 27].reshape((9, 3)), work[W_M:W_M + 81].reshape((9, 9)), work[W_H:W_H + 9],
                       work[W_JC:W_JC + 54].reshape((6, 9)), work[W_BC:W_BC + 6], work[W_J:W_J + 18].reshape((2, 9)),
                       work[W_QDD:W_QDD + 9], work[W_R:W_R + 9], work[W_A:W_A + 9].reshape((3, 3)), work[W_X:W_X + 3],
                       work[W_SHIFTED:W_SHIFTED + 3], work[W_LAM1:W_LAM1 + 6], work[W_TAU1:W_TAU1 + 6])
@@ -403,9 +406,10 @@ def _constrained(w, stance, w_trail, qdd_base, qdd_swing, fx, fz, lam, tau) -> N
 def _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz, tau, lam, limit, w):
     """Joint torques tau (6, N m) and the feet's ground wrenches lam (6: stance foot, other
     foot, each (F_x, F_z, couple) at the ankle) for the desired base and swing
-    accelerations, single (w_trail = 0) or double support; w: scratch (`_views`). With `limit` (single support), the hip's horizontal acceleration is moved
-    (least) so that the predicted CoP stays `cop_margin` inside the sole and |F_x| <=
-    friction F_z. Returns (net CoP x (m), 1.0 if limited else 0.0)."""
+    accelerations, single (w_trail = 0) or double support; w: scratch (`_views`). With
+    `limit` (single support), the hip's horizontal acceleration is moved (least) so that the
+    predicted CoP stays `cop_margin` inside the sole and |F_x| <= friction F_z. Returns (net
+    CoP x (m), 1.0 if limited else 0.0)."""
     frame, s = w.frame, w.s
     _frames(p, q, frame, s)
     _mass_matrix(p, frame, s, w.M)

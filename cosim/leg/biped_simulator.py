@@ -174,7 +174,8 @@ SQUARE = N_DOF * N_DOF
 def _views(work: np.ndarray, pivot: np.ndarray) -> _Workspace:
     """The workspace's arrays as views of `work` (layout WORKSPACE)."""
     n, sq = N_DOF, SQUARE
-    return _Workspace(work[W_FRAME:W_FRAME + FRAME_SIZE * n].reshape((n, FRAME_SIZE)), work[W_S:W_S + 3 * n].reshape((n, 3)),
+    return _Workspace(work[W_FRAME:W_FRAME + FRAME_SIZE * n].reshape((n, FRAME_SIZE)),
+                      work[W_S:W_S + 3 * n].reshape((n, 3)),
                       work[W_ACC:W_ACC + 3 * n].reshape((n, 3)), work[W_M:W_M + sq].reshape((n, n)),
                       work[W_D:W_D + sq].reshape((n, n)), work[W_K:W_K + sq].reshape((n, n)),
                       work[W_A:W_A + sq].reshape((n, n)), work[W_BIAS:W_BIAS + n], work[W_F:W_F + n],
