@@ -395,12 +395,13 @@ def _box_least_squares(d: np.ndarray, t1: float, t2: float, t3: float, T: np.nda
     g = A.T @ tau
     best = math.inf
     t = np.empty(5)
+    free, at_bound = np.empty(5, dtype=np.int64), np.empty(5, dtype=np.bool_)
     for code in range(243):
-        free = np.empty(5, dtype=np.int64)
         n_free, c = 0, code
         for i in range(5):
             state = c % 3
             c //= 3
+            at_bound[i] = state != 0
             if state == 0:
                 free[n_free] = i
                 n_free += 1
@@ -408,16 +409,21 @@ def _box_least_squares(d: np.ndarray, t1: float, t2: float, t3: float, T: np.nda
                 t[i] = lb[i] if state == 1 else ub[i]
         if n_free == 5:
             continue
-        if n_free > 0:
-            f = free[:n_free]
-            rhs = g[f].copy()
+        if n_free > 0:  # the free T_i: H_ff t_f = g_f - H_fb t_b
+            Hf, rhs = np.empty((n_free, n_free)), np.empty(n_free)
+            for a in range(n_free):
+                rhs[a] = g[free[a]]
+                for b in range(n_free):
+                    Hf[a, b] = H[free[a], free[b]]
             for i in range(5):
-                if (code // 3**i) % 3 != 0:
-                    rhs -= H[f, i] * t[i]
-            t[f] = np.linalg.solve(H[f][:, f], rhs)
+                if at_bound[i]:
+                    for a in range(n_free):
+                        rhs[a] -= H[free[a], i] * t[i]
+            solution = np.linalg.solve(Hf, rhs)
             admissible = True
-            for i in f:
-                admissible = admissible and lb[i] - 1e-12 <= t[i] <= ub[i] + 1e-12
+            for a in range(n_free):
+                t[free[a]] = solution[a]
+                admissible = admissible and lb[free[a]] - 1e-12 <= solution[a] <= ub[free[a]] + 1e-12
             if not admissible:
                 continue
         e = A @ t - tau

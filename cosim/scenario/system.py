@@ -112,8 +112,9 @@ ANKLE = Layout([
     Field("cop_x", "m", description="centre of pressure a flat foot would need; NaN while it would pull"),
     Field("cop_margin", "m", description="its distance inside the foot (< 0 outside)"),
     Field("friction_demand", "1", description="|Fx| / Fz; inf while the foot would pull")])
-"""The paper's stance leg (ankle pinned): the ankle's constraint force (N, the ground on the
-leg, `LegComponent.FOOT` for the centre of pressure)."""
+"""The pinned ankle of the paper's stance leg: its constraint force (N, the ground on the
+leg), the centre of pressure a flat foot (`LegComponent.FOOT`) would need for it, that
+point's margin inside the foot, and the friction demand."""
 Q, QD, X_JOINT = OBSERVED.offset("q_hip"), OBSERVED.offset("qd_hip"), OBSERVED.offset("x_joint")
 TAU = COMMAND.offset("tau_hip")
 STIFFNESS = Layout([Field("F_est", "N", labels=("x", "z"), description="estimated push on the hip"),
