@@ -19,13 +19,16 @@ import math
 
 import numpy as np
 
-from .biped import POINT_INDEX, _point
-from .biped_control import LEG, ROBOT, BipedController, _commands
+from .biped import PARAMETERS, POINT_INDEX, _point
+from .biped_control import GAINS, LEG, ROBOT, BipedController, _commands
 from .biped_simulator import METHODS, OBSERVATION, BipedSimulator, _advance, _observe, _views
+from .distribution import SPLIT3
 from .jit import kernel
+from .kinematics import CHAIN
 from .layout import Field, Layout
-from .muscles import MUSCLES, TORQUES, _joint_side, force_inputs
+from .muscles import LAW, MUSCLES, TORQUES, _joint_side, force_inputs
 from .simulator import OBSERVED
+from .trajectory import GAIT
 
 SIDES = ("left", "right")
 """Leg 0 and leg 1, the prefixes of their per-side values."""
@@ -48,18 +51,35 @@ HIP_X, HIP_VX, PITCH_RATE, F_KNOWN, HIP_DEVIATION = (BODY.offset(n) for n in (
 Q, QD, X_JOINT, V_JOINT, TAU_MUSCLES, KNEE, ANKLE = (LEG_BODY.offset(n) for n in (
     "q_hip", "qd_hip", "x_joint", "v_joint", "tau_hip_muscles", "knee_x", "ankle_x"))
 HIP_PLANNED, O_FZ = ROBOT.offset("hip_x_planned"), OBSERVATION.offset("fz")
-LEG_BODY_SIZE, LEG_SIZE = LEG_BODY.size, LEG.size
+LEG_BODY_SIZE, LEG_SIZE, CHAIN_SIZE = LEG_BODY.size, LEG.size, CHAIN.size
+CONSTANTS = Layout([
+    Field("biped", "mixed", size=PARAMETERS.size, description="BipedParameters.packed"),
+    Field("chains", "mixed", size=2 * CHAIN.size, description="the controller's stance and swing chains"),
+    Field("gait", "mixed", size=GAIT.size), Field("gains", "mixed", size=GAINS.size, description="the controller's"),
+    Field("muscle", "mixed", size=LAW.size, description="the static muscle law"),
+    Field("split", "mixed", size=SPLIT3.size, description="the three-joint split"),
+    Field("moment_arms", "m", size=27, description="M, 3x9 row-major"),
+])
+"""Layout of the walk's parameters in one array (one kernel argument instead of seven)."""
+C_BIPED, C_CHAINS, C_GAIT, C_GAINS, C_MUSCLE, C_SPLIT, C_MOMENT_ARMS = (CONSTANTS.offset(n) for n in CONSTANTS.names)
+HELD = Layout([Field("forces", "N", size=18, description="each leg's nine muscle forces (0 for one it has not)"),
+               Field("tau", "N m", size=6, description="their joint torques, tau = M f")])
+"""Layout of what the walk holds over a step."""
 KNEES = (POINT_INDEX["knee_L"], POINT_INDEX["knee_R"])
 ANKLES = (POINT_INDEX["ankle_L"], POINT_INDEX["ankle_R"])
 INPUT_BLOCKS = ("inputs", "forces")
 """The blocks a step reads; it writes the others."""
 
 
+BLOCKS = ("inputs", "forces", "body", "observation", "robot", "leg_body", "legs")
+"""The blocks of the values, in order."""
+N_BLOCKS = len(BLOCKS)
+
+
 def blocks(muscles: tuple[str, ...]) -> tuple[tuple[str, Layout, bool], ...]:
     """(name, layout, per side) of the values in order, for legs with `muscles`."""
-    return (("inputs", INPUTS, False), ("forces", force_inputs(muscles), True), ("body", BODY, False),
-            ("observation", OBSERVATION, False), ("robot", ROBOT, False), ("leg_body", LEG_BODY, True),
-            ("legs", LEG, True))
+    layouts = (INPUTS, force_inputs(muscles), BODY, OBSERVATION, ROBOT, LEG_BODY, LEG)
+    return tuple(zip(BLOCKS, layouts, (False, True, False, False, False, True, True)))
 
 
 def block_offsets(muscles: tuple[str, ...]) -> dict[str, int]:
@@ -84,12 +104,13 @@ class BipedWalk:
         self.offsets = at
         """Start of each block (by name) in `values`."""
         sim, ctl = simulator, controller
-        used = np.array([MUSCLES.index(m) for m in muscles], dtype=np.int64)
-        forces = np.zeros((2, 9))  # each leg's nine muscle forces held over a step (N; 0 for a muscle it has not)
-        starts = np.array([at[name] for name, _, _ in blocks(muscles)], dtype=np.int64)
-        self._arrays = (sim.params.packed, sim.y, sim._work, sim._pivot, sim.observation, sim.substeps,
-                        METHODS.index(sim.method), ctl._chains, ctl.gait.packed, ctl._gains, ctl.control.muscle.packed,
-                        ctl._distribution, ctl._M, ctl.state, ctl._work, used, forces, np.zeros(6), values, starts)
+        constants = CONSTANTS.pack({"biped": sim.params.packed, "chains": ctl._chains, "gait": ctl.gait.packed,
+                                    "gains": ctl._gains, "muscle": ctl.control.muscle.packed,
+                                    "split": ctl._distribution, "moment_arms": ctl._M}, out=np.empty(CONSTANTS.size))
+        indices = np.array([*(at[name] for name, _, _ in blocks(muscles)), *(MUSCLES.index(m) for m in muscles)],
+                           dtype=np.int64)
+        self._arrays = (constants, sim.y, sim._work, sim._pivot, sim.observation, sim.substeps,
+                        METHODS.index(sim.method), ctl.state, ctl._work, indices, np.zeros(HELD.size), values)
         """`_walk`'s arguments that stay (arrays it reads or writes in place)."""
 
     def publish(self, t: float, known_force: tuple[float, float]) -> None:
@@ -104,12 +125,19 @@ class BipedWalk:
 
 
 @kernel
-def _walk(p, y, work, pivot, observation, substeps, method, chains, g, k_, mp, d, M, state, control_work, used,
-          forces, tau, values, at, h, advance, t, known_x, known_z) -> None:
+def _walk(constants, y, work, pivot, observation, substeps, method, state, control_work, indices, held, values,
+          h, advance, t, known_x, known_z) -> None:
     """`BipedWalk`'s step (`advance`) or publication: forces and tau from the inputs, the
     plant advanced by h (s), its observation, the body and leg rows, the controller's commands
-    at time t (s) under the known force (N), the hip's deviation from the plan; `at`: the
-    blocks' offsets in `values`."""
+    at time t (s) under the known force (N), the hip's deviation from the plan. constants:
+    layout CONSTANTS; indices: the blocks' offsets in `values`, then the legs' muscles (their
+    index in MUSCLES); held: layout HELD."""
+    c = constants
+    p, g, k_, mp, d = (c[C_BIPED:C_CHAINS], c[C_GAIT:C_GAINS], c[C_GAINS:C_MUSCLE], c[C_MUSCLE:C_SPLIT],
+                       c[C_SPLIT:C_MOMENT_ARMS])
+    chains, M = c[C_CHAINS:C_GAIT].reshape((2, CHAIN_SIZE)), c[C_MOMENT_ARMS:].reshape((3, 9))
+    at, used = indices[:N_BLOCKS], indices[N_BLOCKS:]
+    forces, tau = held[:18].reshape((2, 9)), held[18:]
     n = len(used)
     w = _views(work, pivot)
     if advance:

@@ -95,18 +95,17 @@ class MuscleParameters:
     K_tendon: float = 1e5
     rest_length: float = 0.1
     packed: np.ndarray = field(init=False, repr=False, compare=False)
-    """The parameters for the kernels, (K, K3, K_tendon, rest_length)."""
+    """The parameters for the kernels (layout `LAW`)."""
 
     def __post_init__(self) -> None:
         if not (self.K > 0 and self.K3 >= 0 and self.K_tendon > 0 and self.rest_length > 0):
             raise ValueError(f"invalid MuscleParameters {self}")
-        packed = np.array([self.K, self.K3, self.K_tendon, self.rest_length], dtype=float)
-        packed.flags.writeable = False
-        object.__setattr__(self, "packed", packed)
+        object.__setattr__(self, "packed", LAW.pack(self))
 
 
-K, K3, K_TENDON, REST_LENGTH = range(4)
+LAW = Layout([Field("K", "N/m"), Field("K3", "N/m^3"), Field("K_tendon", "N/m"), Field("rest_length", "m")])
 """Layout of `MuscleParameters.packed`."""
+K, K3, K_TENDON, REST_LENGTH = (LAW.offset(n) for n in LAW.names)
 
 
 @kernel
