@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from cosim.cli import main
-from cosim.leg import Phase, forward_dynamics
+from cosim.leg import forward_dynamics
 from cosim.scenario.loader import parse
 from cosim.scenario.system import JointDriveLeg
 from cosim.sweep.metrics import METRICS, compute
