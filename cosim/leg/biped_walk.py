@@ -27,7 +27,7 @@ from .jit import kernel
 from .kinematics import CHAIN
 from .layout import Field, Layout
 from .muscles import LAW, MUSCLES, TORQUES, _joint_side, force_inputs
-from .simulator import OBSERVED
+from .simulator import HIP, OBSERVED
 from .trajectory import GAIT
 
 SIDES = ("left", "right")
@@ -35,11 +35,10 @@ SIDES = ("left", "right")
 
 INPUTS = Layout([Field("F_ext_x", "N"), Field("F_ext_z", "N")])
 """The external force on the hip (world)."""
-BODY = Layout([Field("hip_x", "m"), Field("hip_z", "m"), Field("hip_vx", "m/s"), Field("hip_vz", "m/s"),
-               Field("pitch_rate", "rad/s"), Field("F_known_x", "N"), Field("F_known_z", "N"),
+BODY = Layout([*HIP.fields, Field("pitch_rate", "rad/s"), Field("F_known_x", "N"), Field("F_known_z", "N"),
                Field("hip_deviation", "m", description="distance of the hip from the controller's plan")])
-"""The body row: hip position and velocity (world), trunk pitch rate, the known (compensated)
-force and the hip's distance from the plan."""
+"""The body row: hip position and velocity (`simulator.HIP`, world), trunk pitch rate, the
+known (compensated) force and the hip's distance from the plan."""
 _KNEE = OBSERVED.names.index("knee_x")
 LEG_BODY = Layout([*OBSERVED.fields[:_KNEE], *TORQUES.fields, *OBSERVED.fields[_KNEE:]])
 """One leg's body row: the stance leg's observation row (`simulator.OBSERVED`: joint angles
