@@ -277,6 +277,8 @@ class BipedParameters:
 def _frames(p: np.ndarray, q: np.ndarray, frame: np.ndarray, s: np.ndarray) -> None:
     """Body frames (9 x FRAME_SIZE: x, z, angle, cos angle, sin angle) and motion subspaces
     (9 x 3) at q."""
+    if frame.shape[1] != FRAME_SIZE:  # a kernel does not check its bounds: refuse the old 9 x 3
+        raise ValueError("_frames: frame must have FRAME_SIZE (5) columns: x, z, angle, cos, sin")
     for i in range(N_DOF):
         j = PARENT[i]
         px, pz, pa, c, sn = (0.0, 0.0, 0.0, 1.0, 0.0) if j < 0 else (

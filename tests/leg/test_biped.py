@@ -10,8 +10,8 @@ from scipy.integrate import solve_ivp
 
 from cosim.leg import LegParameters
 from cosim.leg.biped import (
-    N_DOF, POINTS, BipedParameters, bias_forces, energy, foot_angle, foot_angle_jacobian, mass_matrix,
-    point_bias_acceleration, point_jacobian, points, selection,
+    FRAME_SIZE, N_DOF, POINTS, BipedParameters, _frames, bias_forces, energy, foot_angle, foot_angle_jacobian,
+    mass_matrix, point_bias_acceleration, point_jacobian, points, selection,
 )
 
 # asymmetric links and an off-axis foot, so that swapped lengths or masses would show
@@ -149,3 +149,14 @@ def test_parameters_are_validated_and_packed_by_their_layout():
         BipedParameters(leg=LegParameters(body_mass=1.0))
     with pytest.raises(ValueError, match="trunk_mass"):
         replace(P, trunk_mass=0.0)
+
+
+def test_body_frames_refuse_an_array_without_the_cosine_and_sine_columns():
+    """The kernels do not check bounds: a 9 x 3 frame array (the layout before FRAME_SIZE)
+    would be written past its end, so `_frames` refuses it."""
+    q = np.zeros(9)
+    with pytest.raises(ValueError, match="FRAME_SIZE"):
+        _frames(P.packed, q, np.empty((9, 3)), np.empty((9, 3)))
+    frame = np.empty((9, FRAME_SIZE))
+    _frames(P.packed, q, frame, np.empty((9, 3)))
+    np.testing.assert_allclose(frame[:, 3:], np.c_[np.cos(frame[:, 2]), np.sin(frame[:, 2])], rtol=0, atol=1e-15)
