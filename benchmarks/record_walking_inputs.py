@@ -1,5 +1,10 @@
-"""Records the inputs one MotorDrive and one Muscle FMU see in the walking scenario, for the
-doStep benchmark of bench_toolchain.py. Run by hand: python benchmarks/record_walking_inputs.py
+"""Records the inputs one MotorDrive and one Muscle FMU see in the biped walk with a push
+(walking_push.yaml), for the doStep benchmark of bench_toolchain.py. Run by hand:
+python benchmarks/record_walking_inputs.py
+
+The FMUs are called from Python (``native=False``), so that the wrapped ``do_step`` sees every
+step: the native group steps them in C and would record nothing. Both ways give the same
+trajectory (the engine's paths agree bit for bit).
 
 Writes benchmarks/data/walking_inputs.csv: one row per 1 ms communication step (the inputs
 each FMU holds over the step), columns `<model>.<input>`; the first lines, starting with '#',
@@ -8,6 +13,7 @@ give the start values (parameters) each FMU was initialised with, as `# <model>.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -42,7 +48,8 @@ def main() -> None:
 
         component.do_step = recorded
     sim = scenario.simulation
-    Execution(built.system, algorithm(scenario), sim.step, sim.start_time, sim.stop_time, events=built.events).run()
+    coupling = dataclasses.replace(algorithm(scenario), native=False)
+    Execution(built.system, coupling, sim.step, sim.start_time, sim.stop_time, events=built.events).run()
     with open(OUT, "w") as f:
         f.write("\n".join(starts) + "\n" + ",".join(columns) + "\n")
         for k in sorted(rows):
