@@ -33,7 +33,7 @@ from cosim.errors import UserError
 from cosim.toolchain import codegen, frontend, model_description, symbolic
 
 RUNTIME = Path(__file__).parent / "runtime"
-RUNTIME_SOURCES = ("model.h", "instance.h", "instance.c")
+RUNTIME_SOURCES = ("model.h", "instance.h", "instance.c", "radau_linear.h", "radau_linear.c")
 FMI_FRONT_END = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
 FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}

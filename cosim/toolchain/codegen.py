@@ -15,7 +15,8 @@ import casadi as ca
 
 from cosim.toolchain import units
 from cosim.toolchain.frontend import Variable
-from cosim.toolchain.symbolic import RADAU_A, RADAU_B, RADAU_C, RADAU_D, RADAU_GAMMA0, ModelNumerics
+from cosim.toolchain.symbolic import (RADAU_ALPHA, RADAU_B, RADAU_BETA, RADAU_C, RADAU_D, RADAU_GAMMA0, RADAU_T,
+                                      RADAU_T_INVERSE, ModelNumerics)
 
 Causality = Literal["input", "output", "parameter", "local"]
 
@@ -137,10 +138,11 @@ static const double NOMINAL[] = {_c_doubles(1.0 if e.nominal is None else e.nomi
 static const int ZR_INDEX[] = {_c_ints(numerics.implicit)};
 static const int FREE_INDEX[] = {_c_ints(numerics.free_states)};
 static const char *const EQUATION_ORIGIN[] = {{{", ".join(_c_string(o) for o in origins)}}};
-static const double RADAU_MATRIX[] = {_c_doubles(a for row in RADAU_A for a in row)};
 static const double RADAU_NODES[] = {_c_doubles(RADAU_C)};
 static const double RADAU_WEIGHTS[] = {_c_doubles(RADAU_B)};
 static const double RADAU_ERROR_WEIGHTS[] = {_c_doubles(RADAU_D)};
+static const double RADAU_T[] = {_c_doubles(t for row in RADAU_T for t in row)};
+static const double RADAU_T_INVERSE[] = {_c_doubles(t for row in RADAU_T_INVERSE for t in row)};
 static const double SOLVER_DEFAULTS[] = {_c_doubles(solver_defaults(numerics))};
 static const double MIN[] = {_c_bounds((e.min for e in layout), "-INFINITY")};
 static const double MAX[] = {_c_bounds((e.max for e in layout), "INFINITY")};
@@ -154,7 +156,8 @@ const ModelInfo MODEL = {{
     {{model_algebraic, model_algebraic_work}},
     {{model_stage_residual, model_stage_residual_work}},
     {{model_outputs, model_outputs_work}},
-    RADAU_MATRIX, RADAU_NODES, RADAU_WEIGHTS, RADAU_ERROR_WEIGHTS, {RADAU_GAMMA0!r},
+    RADAU_NODES, RADAU_WEIGHTS, RADAU_ERROR_WEIGHTS,
+    {{RADAU_T, RADAU_T_INVERSE, {RADAU_GAMMA0!r}, {RADAU_ALPHA!r}, {RADAU_BETA!r}}},
     SOLVER_DEFAULTS, MIN, MAX
 }};
 """

@@ -38,6 +38,34 @@ RADAU_B = RADAU_A[-1]
 RADAU_GAMMA0 = (6 + 81 ** (1 / 3) - 9 ** (1 / 3)) / 30
 _E = (-(13 + 7 * _S6) / 3, (-13 + 7 * _S6) / 3, -1 / 3)
 RADAU_D = tuple(RADAU_GAMMA0 * sum(_E[i] * RADAU_A[i][j] for i in range(3)) for j in range(3))
+# A's complex eigenvalues alpha +- i beta (RADAU5's, before it inverts them for A^-1).
+RADAU_ALPHA = (12 - 81 ** (1 / 3) + 9 ** (1 / 3)) / 60
+RADAU_BETA = (81 ** (1 / 3) + 9 ** (1 / 3)) * math.sqrt(3.0) / 60
+
+
+def _eigenvector(eigenvalue: complex) -> tuple[complex, ...]:
+    """The eigenvector of RADAU_A for ``eigenvalue``, third component 1: the cross product of
+    the first two rows of A - eigenvalue I (their common null vector)."""
+    a, b = ([RADAU_A[i][j] - (eigenvalue if i == j else 0.0) for j in range(3)] for i in range(2))
+    e = (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    return tuple(x / e[2] for x in e)
+
+
+def _inverse(m: tuple[tuple[float, ...], ...]) -> tuple[tuple[float, ...], ...]:
+    """Inverse of a 3 x 3 matrix by its adjugate."""
+    cofactor = [[m[(j + 1) % 3][(i + 1) % 3] * m[(j + 2) % 3][(i + 2) % 3]
+                 - m[(j + 1) % 3][(i + 2) % 3] * m[(j + 2) % 3][(i + 1) % 3] for j in range(3)] for i in range(3)]
+    determinant = sum(m[0][k] * cofactor[k][0] for k in range(3))
+    return tuple(tuple(c / determinant for c in row) for row in cofactor)
+
+
+# RADAU5's transformation of the stage system (Hairer & Wanner, Solving ODEs II, Sect. IV.8):
+# T^-1 A T = [[gamma0, 0, 0], [0, alpha, beta], [0, -beta, alpha]], T = [t1, Re e, Im e] with
+# A t1 = gamma0 t1 and A e = (alpha + i beta) e (RADAU5's T up to the scale of t1), so that the
+# simplified Newton step needs one real and one complex m x m factorisation (runtime/radau_linear.c).
+_T1, _TE = _eigenvector(RADAU_GAMMA0), _eigenvector(complex(RADAU_ALPHA, RADAU_BETA))
+RADAU_T = tuple((_T1[i].real, _TE[i].real, _TE[i].imag) for i in range(3))
+RADAU_T_INVERSE = _inverse(RADAU_T)
 
 _BINARY = {
     "add": lambda a, b: a + b, "subtract": lambda a, b: a - b, "multiply": lambda a, b: a * b,

@@ -30,7 +30,8 @@ def test_every_variable_has_a_unit_and_description_and_parameters_are_tunable(fm
 @pytest.mark.parametrize("model", MODELS)
 def test_fmu_carries_its_sources(fmu_dir, fmi_version, model):
     names = zipfile.ZipFile(fmu_dir / f"{model}.fmu").namelist()
-    for source in ("sources/model.c", "sources/model_equations.c", "sources/instance.c", f"sources/fmi{fmi_version}Functions.c"):
+    for source in ("sources/model.c", "sources/model_equations.c", "sources/instance.c", "sources/radau_linear.c",
+                   f"sources/fmi{fmi_version}Functions.c"):
         assert source in names
     if fmi_version == 3:
         assert "sources/buildDescription.xml" in names

@@ -2,13 +2,15 @@
  * and the implicit solver that advances one communication step.
  *
  * Solver: Radau IIA (3 stages, order 5, L-stable, stiffly accurate) applied to the model's
- * residual form F(xdot, x, z, u, p, t) = 0, as in Hairer & Wanner's RADAU5 (Solving ODEs II, Sect. IV.8): simplified Newton on the stage equations
- * (MODEL.stage_residual) with an iteration matrix assembled from one linearisation of F
- * (MODEL.algebraic), kept and reused while Newton contracts fast and the substep size is
- * unchanged; the collocation polynomial of the last substep extrapolated as the initial guess;
- * the embedded error estimate filtered through the iteration matrix (MODEL.error_weights,
- * MODEL.gamma0) for the substep size control. Error weights atol nominal_i + rtol |x_i|: the
- * absolute tolerance is per unit of each variable's Modelica nominal.
+ * residual form F(xdot, x, z, u, p, t) = 0, as in Hairer & Wanner's RADAU5 (Solving ODEs II,
+ * Sect. IV.8): simplified Newton on the stage equations (MODEL.stage_residual) with an iteration
+ * matrix assembled from one linearisation of F (MODEL.algebraic), transformed by A's
+ * eigen-decomposition into one real and one complex m x m factorisation (radau_linear.c), kept
+ * and reused while Newton contracts fast and the substep size is unchanged; the collocation
+ * polynomial of the last substep extrapolated as the initial guess; the embedded error estimate
+ * filtered through the real block of the iteration matrix (MODEL.error_weights,
+ * MODEL.transform.gamma0) for the substep size control. Error weights atol nominal_i + rtol |x_i|:
+ * the absolute tolerance is per unit of each variable's Modelica nominal.
  *
  * Inputs: over the communication step from t_c the model sees u(t) = u + du (t - t_c), u the
  * inputs set and du their first derivatives (instance_set_input_derivatives; 0: held inputs), at
@@ -87,42 +89,6 @@ static void work_size(const GeneratedFunction *f, long long *arg, long long *res
     if (d > *w) *w = d;
 }
 
-/* ---- dense LU with partial pivoting, column-major n x n (CasADi's dense layout); the pivot
- * rows are kept as doubles, so that a factorisation can live in the solver memory ---- */
-
-static int lu_factor(double *a, int n, double *pivots) {
-    int i, j, k;
-    for (k = 0; k < n; k++) {
-        int p = k;
-        double max = fabs(a[k + k * n]);
-        for (i = k + 1; i < n; i++)
-            if (fabs(a[i + k * n]) > max) { max = fabs(a[i + k * n]); p = i; }
-        if (!(max > 0.0) || !isfinite(max)) return -1;
-        pivots[k] = (double)p;
-        if (p != k)
-            for (j = 0; j < n; j++) { double t = a[k + j * n]; a[k + j * n] = a[p + j * n]; a[p + j * n] = t; }
-        for (i = k + 1; i < n; i++) {
-            double factor = a[i + k * n] /= a[k + k * n];
-            for (j = k + 1; j < n; j++) a[i + j * n] -= factor * a[k + j * n];
-        }
-    }
-    return 0;
-}
-
-static void lu_solve(const double *a, int n, const double *pivots, double *b) {
-    int i, j;
-    for (i = 0; i < n; i++) {
-        int p = (int)pivots[i];
-        double t = b[p]; b[p] = b[i]; b[i] = t;
-    }
-    for (i = 0; i < n; i++)
-        for (j = 0; j < i; j++) b[i] -= a[i + j * n] * b[j];
-    for (i = n - 1; i >= 0; i--) {
-        for (j = i + 1; j < n; j++) b[i] -= a[i + j * n] * b[j];
-        b[i] /= a[i + i * n];
-    }
-}
-
 static int largest_entry(const double *v, int n) {
     int i, k = 0;
     for (i = 1; i < n; i++)
@@ -143,19 +109,20 @@ static const char *equation_origin(int row) {
  * that a restored FMU state repeats its steps bit for bit. Column-major matrices; m = n_x + n_zr
  * residuals, n = n_unknowns():
  *   dF/d[xdot; zr] (m x m) and dF/dx (m x n_x) at the start of a substep (MODEL.algebraic),
- *   the LU of the stage iteration matrix [I (x) F_xdot + h A (x) F_x, I (x) F_zr] (n x n), and
- *   the LU of the error filter [F_xdot + h gamma0 F_x, F_zr] (m x m), both for h = MEM_H_LU,
+ *   the stage iteration matrix [I (x) F_xdot + h A (x) F_x, I (x) F_zr] (n x n) as the LUs of its
+ *   real block [F_xdot + h gamma0 F_x, F_zr] (m x m, also the error filter) and of its complex
+ *   block [F_xdot + h (alpha - i beta) F_x, F_zr] (2 m x m, radau_linear.h), for h = MEM_H_LU,
  *   with their pivots, the stages W of the last accepted substep, of size MEM_H_PREV, and the
  *   input derivatives du for the next communication step (part of the FMU state with the rest). */
 enum { MEM_H_LU, MEM_H_PREV, MEM_LINEARISED, N_MEM_SCALARS }; /* 0: none, 0: none, 0: no */
 static int n_eq(void) { return MODEL.n_x + MODEL.n_zr; }
 static int mem_dfv(void) { return N_MEM_SCALARS; }
 static int mem_dfx(void) { return mem_dfv() + n_eq() * n_eq(); }
-static int mem_lu(void) { return mem_dfx() + n_eq() * MODEL.n_x; }
-static int mem_pivots(void) { return mem_lu() + n_unknowns() * n_unknowns(); }
-static int mem_filter(void) { return mem_pivots() + n_unknowns(); }
-static int mem_filter_pivots(void) { return mem_filter() + n_eq() * n_eq(); }
-static int mem_w_prev(void) { return mem_filter_pivots() + n_eq(); }
+static int mem_real_lu(void) { return mem_dfx() + n_eq() * MODEL.n_x; }
+static int mem_real_pivots(void) { return mem_real_lu() + n_eq() * n_eq(); }
+static int mem_complex_lu(void) { return mem_real_pivots() + n_eq(); }
+static int mem_complex_pivots(void) { return mem_complex_lu() + 2 * n_eq() * n_eq(); }
+static int mem_w_prev(void) { return mem_complex_pivots() + n_eq(); }
 static int mem_du(void) { return mem_w_prev() + n_unknowns(); }
 static int memory_size(void) { return mem_du() + MODEL.n_u; }
 
@@ -202,25 +169,13 @@ static int linearise(Instance *inst, double t) {
     return mem[MEM_LINEARISED] > 0.0 ? 0 : -1;
 }
 
-/* Assembles and factorises the stage iteration matrix dG/dW and the error filter for size h. */
+/* Factorises the stage iteration matrix dG/dW (its real block also the error filter) for size h. */
 static int factorise(Instance *inst, double h) {
-    double *mem = inst->state.memory, *lu = mem + mem_lu(), *filter = mem + mem_filter();
-    const double *dfv = mem + mem_dfv(), *dfx = mem + mem_dfx();
-    const int nx = MODEL.n_x, nzr = MODEL.n_zr, m = n_eq(), s = MODEL.n_stages, n = n_unknowns();
-    int i, j, r, c;
-    memset(lu, 0, sizeof(double) * (size_t)n * (size_t)n);
-    for (i = 0; i < s; i++) {
-        for (j = 0; j < s; j++)
-            for (c = 0; c < nx; c++)
-                for (r = 0; r < m; r++)
-                    lu[i * m + r + (j * nx + c) * n] = (i == j ? dfv[r + c * m] : 0.0) + h * MODEL.a[i * s + j] * dfx[r + c * m];
-        for (c = 0; c < nzr; c++)
-            for (r = 0; r < m; r++) lu[i * m + r + (s * nx + i * nzr + c) * n] = dfv[r + (nx + c) * m];
-    }
-    for (c = 0; c < m; c++)
-        for (r = 0; r < m; r++) filter[r + c * m] = dfv[r + c * m] + (c < nx ? h * MODEL.gamma0 * dfx[r + c * m] : 0.0);
+    double *mem = inst->state.memory;
     mem[MEM_H_LU] = 0.0;
-    if (lu_factor(lu, n, mem + mem_pivots()) != 0 || lu_factor(filter, m, mem + mem_filter_pivots()) != 0) return -1;
+    if (radau_factorise(&MODEL.transform, mem + mem_dfv(), mem + mem_dfx(), n_eq(), MODEL.n_x, h, mem + mem_real_lu(),
+                        mem + mem_real_pivots(), mem + mem_complex_lu(), mem + mem_complex_pivots()) != 0)
+        return -1;
     mem[MEM_H_LU] = h;
     return 0;
 }
@@ -255,35 +210,35 @@ static void predict(const Instance *inst, double h, double *W) {
  * taken, or -1 if the iteration fails, diverges or contracts too slowly. */
 static double newton_stages(Instance *inst, const double *x0, double t0, double h, double *W, int *iterations,
                             NewtonDiagnostic *diag) {
-    const int n = n_unknowns(), nx = MODEL.n_x, nk = MODEL.n_stages * nx, nzr = MODEL.n_zr;
+    const int n = n_unknowns(), nx = MODEL.n_x, s = MODEL.n_stages, nk = s * nx, nzr = MODEL.n_zr;
     const double *values = inst->state.values, *mem = inst->state.memory;
     const double rtol = inst->step_rtol, atol = inst->step_atol;
     const double *args[7];
-    double *results[1];
+    double *results[1], *dW = inst->W_trial, *state_scale = inst->state_scale;
     double previous = 0.0, ratio = 0.0, theta = 0.0;
-    int i;
+    int i, j, l;
     args[0] = W; args[1] = x0; args[2] = inputs_at(inst, t0); args[3] = mem + mem_du(); args[4] = values + off_p();
     args[5] = &t0; args[6] = &h;
     results[0] = inst->G;
+    for (l = 0; l < nx; l++) state_scale[l] = atol * MODEL.nominal[l] + rtol * fabs(x0[l]);
     for (*iterations = 1; *iterations <= NEWTON_MAX_ITERATIONS; ++*iterations) {
         double norm = 0.0;
         if (call(inst, &MODEL.stage_residual, args, 7, results, 1) != 0) break;
-        diag->failed_row = largest_entry(inst->G, n);
-        if (!isfinite(inst->G[diag->failed_row])) break;
-        for (i = 0; i < n; i++) inst->W_trial[i] = -inst->G[i];
-        lu_solve(mem + mem_lu(), n, mem + mem_pivots(), inst->W_trial);
-        for (i = 0; i < n; i++) {
-            double delta = inst->W_trial[i], scale;
-            W[i] += delta;
-            if (i < nk) { /* a state derivative: judge by the state increment it causes */
-                delta *= h;
-                scale = atol * MODEL.nominal[i % nx] + rtol * fabs(x0[i % nx]);
-            } else {
-                scale = atol * MODEL.nominal[off_z() + MODEL.zr_index[(i - nk) % nzr]] + rtol * fabs(W[i]);
+        radau_solve(&MODEL.transform, n_eq(), nx, mem + mem_real_lu(), mem + mem_real_pivots(), mem + mem_complex_lu(),
+                    mem + mem_complex_pivots(), inst->G, dW, inst->transformed);
+        for (j = 0; j < s; j++) /* a state derivative: judged by the state increment it causes */
+            for (l = 0; l < nx; l++) {
+                const double delta = h * dW[j * nx + l];
+                W[j * nx + l] += dW[j * nx + l];
+                if (!(fabs(delta) / state_scale[l] <= norm)) norm = fabs(delta) / state_scale[l]; /* NaN propagates */
             }
-            if (!(fabs(delta) / scale <= norm)) norm = fabs(delta) / scale; /* NaN propagates */
+        for (i = nk; i < n; i++) { /* an implicit algebraic: judged by its own size */
+            double scale;
+            W[i] += dW[i];
+            scale = atol * MODEL.nominal[off_z() + MODEL.zr_index[(i - nk) % nzr]] + rtol * fabs(W[i]);
+            if (!(fabs(dW[i]) / scale <= norm)) norm = fabs(dW[i]) / scale;
         }
-        if (!isfinite(norm)) break;
+        if (!isfinite(norm)) break; /* also a residual that is not finite */
         if (*iterations > 1) { /* theta: the last ratio, then the geometric mean of the last two */
             theta = *iterations == 2 ? norm / previous : sqrt(norm / previous * ratio);
             ratio = norm / previous;
@@ -292,6 +247,7 @@ static double newton_stages(Instance *inst, const double *x0, double t0, double 
         if ((*iterations > 1 ? theta / (1.0 - theta) : 1.0) * norm <= NEWTON_TOLERANCE_FRACTION) return theta;
         previous = norm > 1e-300 ? norm : 1e-300;
     }
+    diag->failed_row = largest_entry(inst->G, n);
     diag->failed_time = t0;
     return -1.0;
 }
@@ -332,7 +288,7 @@ static double estimate_error(Instance *inst, const double *x0, double t0, double
     double err;
     int i, j;
     for (i = 0; i < nx; i++) {
-        double sum = MODEL.gamma0 * xdot0[i];
+        double sum = MODEL.transform.gamma0 * xdot0[i];
         for (j = 0; j < s; j++) sum += MODEL.error_weights[j] * W[j * nx + i];
         e[i] = h * sum;
     }
@@ -341,19 +297,19 @@ static double estimate_error(Instance *inst, const double *x0, double t0, double
         for (j = 0; j < nx; j++) rhs[i] += dfv[i + j * m] * e[j];
     }
     memcpy(e, rhs, sizeof(double) * (size_t)m);
-    lu_solve(mem + mem_filter(), m, mem + mem_filter_pivots(), e);
+    lu_solve(mem + mem_real_lu(), m, mem + mem_real_pivots(), e);
     err = error_norm(inst, e, x0, x1);
     if (refine && !(err <= 1.0)) {
         const double *args[5];
         double *results[1];
         gather(inst, inst->v, 0);
         for (i = 0; i < nx; i++) inst->x_e[i] = x0[i] + e[i];
-        for (i = nx; i < m; i++) inst->v[i] += e[i] / (h * MODEL.gamma0);
+        for (i = nx; i < m; i++) inst->v[i] += e[i] / (h * MODEL.transform.gamma0);
         args[0] = inst->v; args[1] = inst->x_e; args[2] = inputs_at(inst, t0); args[3] = values + off_p(); args[4] = &t0;
         results[0] = inst->G;
         if (call(inst, &MODEL.algebraic, args, 5, results, 1) != 0) return NAN;
-        for (i = 0; i < m; i++) e[i] = rhs[i] - h * MODEL.gamma0 * inst->G[i];
-        lu_solve(mem + mem_filter(), m, mem + mem_filter_pivots(), e);
+        for (i = 0; i < m; i++) e[i] = rhs[i] - h * MODEL.transform.gamma0 * inst->G[i];
+        lu_solve(mem + mem_real_lu(), m, mem + mem_real_pivots(), e);
         err = error_norm(inst, e, x0, x1);
     }
     return err;
@@ -425,6 +381,8 @@ Instance *instance_new(const char *name, LogFn log, void *log_env, int logging_o
     inst->state.memory = calloc((size_t)memory_size(), sizeof(double));
     inst->W = calloc(scratch, sizeof(double));
     inst->W_trial = calloc(scratch, sizeof(double));
+    inst->transformed = calloc(scratch, sizeof(double));
+    inst->state_scale = calloc(scratch, sizeof(double));
     inst->G = calloc(scratch, sizeof(double));
     inst->JG = calloc(scratch * scratch, sizeof(double));
     inst->x_new = calloc(scratch, sizeof(double));
@@ -438,9 +396,9 @@ Instance *instance_new(const char *name, LogFn log, void *log_env, int logging_o
     inst->work_iw = calloc((size_t)sz_iw + 1, sizeof(long long));
     inst->work_arg = calloc((size_t)sz_arg + 1, sizeof(double *));
     inst->work_res = calloc((size_t)sz_res + 1, sizeof(double *));
-    if (!inst->name || !inst->state.values || !inst->state.memory || !inst->W || !inst->W_trial || !inst->G ||
-        !inst->JG || !inst->x_new || !inst->x_e || !inst->u_t || !inst->e || !inst->rhs || !inst->v || !inst->pivots ||
-        !inst->work_w || !inst->work_iw || !inst->work_arg || !inst->work_res) {
+    if (!inst->name || !inst->state.values || !inst->state.memory || !inst->W || !inst->W_trial || !inst->transformed ||
+        !inst->state_scale || !inst->G || !inst->JG || !inst->x_new || !inst->x_e || !inst->u_t || !inst->e || !inst->rhs ||
+        !inst->v || !inst->pivots || !inst->work_w || !inst->work_iw || !inst->work_arg || !inst->work_res) {
         instance_free(inst);
         return NULL;
     }
@@ -454,9 +412,9 @@ void instance_free(Instance *inst) {
     for (i = 0; i < inst->n_handed_out; i++) instance_free_state(inst->handed_out[i]);
     free(inst->handed_out);
     free(inst->name); free(inst->state.values); free(inst->state.memory); free(inst->W); free(inst->W_trial);
-    free(inst->G); free(inst->JG); free(inst->x_new); free(inst->x_e); free(inst->u_t); free(inst->e); free(inst->rhs);
-    free(inst->v); free(inst->pivots); free(inst->work_w); free(inst->work_iw); free(inst->work_arg);
-    free(inst->work_res);
+    free(inst->transformed); free(inst->state_scale); free(inst->G); free(inst->JG); free(inst->x_new); free(inst->x_e);
+    free(inst->u_t); free(inst->e); free(inst->rhs); free(inst->v); free(inst->pivots); free(inst->work_w);
+    free(inst->work_iw); free(inst->work_arg); free(inst->work_res);
     free(inst);
 }
 

@@ -13,6 +13,7 @@
 #define COSIM_MODEL_H
 
 #include <stddef.h>
+#include "radau_linear.h"
 
 /* Signature of a CasADi-generated function (casadi_int = long long, casadi_real = double). */
 typedef int (*casadi_fn)(const double **arg, double **res, long long *iw, double *w, int mem);
@@ -48,11 +49,13 @@ typedef struct {
     GeneratedFunction stage_residual;
     /* outputs(xdot, x, zr, u, p, t) -> z: every algebraic, explicit ones evaluated */
     GeneratedFunction outputs;
-    /* Radau IIA tableau: A (s x s, row-major), nodes c, weights b (x1 = x0 + h sum_j b_j K_j;
-     * stiffly accurate: b = last row of A), and the embedded error estimate
-     * err = (F_xdot + h gamma0 F_x)^-1 F_xdot h (gamma0 xdot0 + sum_j d_j K_j) (d = error_weights). */
-    const double *a, *c, *b, *error_weights;
-    double gamma0;
+    /* Radau IIA tableau: nodes c, weights b (x1 = x0 + h sum_j b_j K_j; stiffly accurate: b = last
+     * row of A), the embedded error estimate
+     * err = (F_xdot + h gamma0 F_x)^-1 F_xdot h (gamma0 xdot0 + sum_j d_j K_j) (d = error_weights),
+     * and A's eigen-decomposition, from which the stage iteration matrix is built and solved
+     * (radau_linear.h; gamma0 is A's real eigenvalue) */
+    const double *c, *b, *error_weights;
+    RadauTransform transform;
     /* [N_SOLVER_SETTINGS] default solver settings (rtol, atol, h_max): the model's
      * experiment(Tolerance) annotation, else the toolchain's defaults (codegen.SOLVER_SETTINGS) */
     const double *solver_defaults;
