@@ -14,7 +14,12 @@ Prints
      and interpolated to first order (du_k = (u_k - u_{k-1}) / h through
      fmi2SetRealInputDerivatives): the C cost of one doStep and the worst error of each output
      relative to its range, against the same inputs at rtol 1e-11 (the table the default
-     tolerance is chosen from, README.md).
+     tolerance is chosen from, README.md);
+  5. with --every-component, the error of 4. for every one of the 18 drives and 18 muscles of
+     the walk (their inputs recorded by record_walking_inputs.record, about 40 s), per rtol: the
+     worst and median over the components and how many exceed 1e-4 of an output's range (one
+     drive's inputs do not decide a default: its worst error over the walk is set at a few
+     current transients and moves by 2-5x between neighbouring tolerances).
 Both callers run the same trajectory (the same inputs set before every step, the same N steps
 from t = 0), so the FMU does the same internal work in both; the difference is the calling
 overhead. Only the doStep calls are timed (the input setting is not).
@@ -39,6 +44,7 @@ from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from cosim.toolchain.builder import build_all  # noqa: E402
+from record_walking_inputs import record  # noqa: E402
 
 STEP = 1e-3
 WALKING = ROOT / "benchmarks" / "data" / "walking_inputs.csv"
@@ -269,12 +275,41 @@ def tolerance_table(exe: Path, work: Path, repeat: int) -> None:
                       f"{error.max():16.1e}  " + " ".join(f"{o}={e:.0e}" for o, e in zip(outputs, error)))
 
 
+def component_table(work: Path) -> None:
+    """5. (see the module docstring)."""
+    recording = record()
+    print("\nThe error of 4. over every drive and muscle of the walk (worst, median, components over 1e-4)")
+    print(f"  {'FMU':<11} {'inputs':<12} {'rtol':>7} {'worst':>8} {'median':>8} {'> 1e-4':>7}  worst at")
+    for model, prefix in (("MotorDrive", "drive_"), ("Muscle", "muscle_")):
+        fmu = work / "fmus" / f"{model}.fmu"
+        unzipped = extract(str(fmu), unzipdir=str(work / model))
+        outputs = WALKING_OUTPUTS[model]
+        for interpolate in (False, True):
+            errors = {rtol: {} for rtol in TOLERANCES}
+            for name, (start, names, rows) in recording.items():
+                if not name.startswith(prefix):
+                    continue
+                tight = {**start, "solver.rtol": REFERENCE_RTOL, "solver.atol": REFERENCE_RTOL}
+                reference = fmpy_outputs(fmu, unzipped, tight, names, rows, outputs, interpolate)
+                for rtol in TOLERANCES:
+                    settings = {**start, "solver.rtol": rtol, "solver.atol": rtol}
+                    error = np.abs(fmpy_outputs(fmu, unzipped, settings, names, rows, outputs, interpolate) - reference)
+                    errors[rtol][name] = (error.max(axis=0) / np.ptp(reference, axis=0)).max()
+            for rtol, by_name in errors.items():
+                worst = max(by_name, key=by_name.get)
+                over = sum(e > 1e-4 for e in by_name.values())
+                print(f"  {model:<11} {'interpolated' if interpolate else 'held':<12} {rtol:7.0e} {by_name[worst]:8.1e} "
+                      f"{np.median(list(by_name.values())):8.1e} {over:3d}/{len(by_name):<3d}  {worst}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="doStep calls per constant-input measurement (default 2000 = 2 s)")
     parser.add_argument("--repeat", type=int, default=3, help="measurements per FMU and caller; the best is kept")
     parser.add_argument("--no-build-times", action="store_true", help="skip the build-from-clean timing")
     parser.add_argument("--tolerances-only", action="store_true", help="print only the tolerance table (4.)")
+    parser.add_argument("--every-component", action="store_true",
+                        help="also the tolerance errors over every drive and muscle of the walk (5., a few minutes)")
     args = parser.parse_args()
 
     if not args.no_build_times and not args.tolerances_only:
@@ -286,12 +321,10 @@ def main() -> None:
         work = Path(scratch)
         build_all(ROOT / "modelica", work / "fmus", fmi_version=2, force=True)
         exe = compile_driver(work)
-        if args.tolerances_only:
-            tolerance_table(exe, work, args.repeat)
-            return
         constant = [(model, {}, list(inputs), [list(inputs.values())] * args.steps) for model, inputs in INPUTS.items()]
-        for title, cases in ((f"{args.steps} steps from t = 0, constant inputs", constant),
-                             (f"walking inputs ({WALKING.relative_to(ROOT)})", walking_cases())):
+        parts = () if args.tolerances_only else ((f"{args.steps} steps from t = 0, constant inputs", constant),
+                                                 (f"walking inputs ({WALKING.relative_to(ROOT)})", walking_cases()))
+        for title, cases in parts:
             print(f"\nOne fmi2DoStep at h = {STEP * 1e3:g} ms, {title}, best of {args.repeat}")
             print(f"  {'FMU':<11} {'C [us/step]':>12} {'FMPy [us/step]':>15} {'FMPy/C':>7}")
             for model, start, names, rows in cases:
@@ -306,6 +339,8 @@ def main() -> None:
                 py_ns = min(fmpy_step_ns(fmu, unzipped, start, names, rows) for _ in range(args.repeat))
                 print(f"  {model:<11} {c_ns / 1e3:12.2f} {py_ns / 1e3:15.2f} {py_ns / c_ns:7.2f}")
         tolerance_table(exe, work, args.repeat)
+        if args.every_component:
+            component_table(work)
 
 
 if __name__ == "__main__":
