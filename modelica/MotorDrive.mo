@@ -52,9 +52,8 @@ equation
   w = motor.w;
   T_winding = motor.T_winding;
   T_housing = motor.T_housing;
-  // The drive's default solver tolerance: with first-order-hold inputs at 1 ms its outputs stay
-  // within 1e-5 of their range of a tight solution at about half the cost of 1e-6
-  // (benchmarks/bench_toolchain.py, section 4). The muscle keeps 1e-6: its pull-only switch is
-  // taken without event location and needs the tighter control.
-  annotation(experiment(Tolerance = 1e-5));
+  // No experiment(Tolerance) of its own: the toolchain's 1e-6, as for every model. On the biped
+  // walk's inputs the drives' current transients (the limiter's min/max, taken without event
+  // location) need it: at 1e-5 two of the 18 drives exceed 1e-4 of an output's range
+  // (benchmarks/bench_toolchain.py --every-component, README "Modelica-to-FMU pipeline").
 end MotorDrive;

@@ -26,7 +26,7 @@ def solver_starts(fmu):
 
 def test_project_models_declare_their_tolerances(fmu_dirs, fmi_version):
     fmus = fmu_dirs[fmi_version]
-    for model, tolerance in (("MotorDrive", 1e-5), ("Muscle", 1e-6), ("DCMotor", 1e-6)):
+    for model, tolerance in (("MotorDrive", 1e-6), ("Muscle", 1e-6), ("DCMotor", 1e-6)):
         declared, starts = solver_starts(fmus / f"{model}.fmu")
         assert float(declared) == tolerance and starts["solver.rtol"] == starts["solver.atol"] == tolerance, model
 
