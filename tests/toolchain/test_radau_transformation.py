@@ -6,7 +6,9 @@
   its first column).
 - The C solve: one real and one complex m x m factorisation give the same solution of the
   (3m) x (3m) stage iteration matrix as a dense solve (numpy), with F_zr columns (random
-  matrices) and on the MotorDrive's own stiff Jacobian.
+  matrices), on sparse ones that need row exchanges, and on the MotorDrive's own stiff Jacobian.
+- The LU skips the zeros outside the envelope of its factors: on sparse matrices it gives bit for
+  bit the result of a plain dense elimination with partial pivoting (written here in Python).
 - End to end: a DAE with an implicit algebraic (the F_zr path of the FMU) against its closed-form
   solution, and no complex division or multiplication from libgcc (__divdc3, __muldc3) in the
   built binary.
@@ -82,11 +84,14 @@ def radau_linear(tmp_path_factory):
                     str(library), "-lm"], check=True)
     lib = ctypes.CDLL(str(library))
     doubles, transform_pointer, c_int = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(Transform), ctypes.c_int
-    lib.radau_factorise.argtypes = [transform_pointer, doubles, doubles, c_int, c_int, ctypes.c_double, doubles, doubles,
-                                    doubles, doubles]
+    lib.radau_factorise.argtypes = [transform_pointer, doubles, doubles, c_int, c_int, ctypes.c_double, doubles, doubles]
     lib.radau_factorise.restype = c_int
-    lib.radau_solve.argtypes = [transform_pointer, c_int, c_int] + [doubles] * 7
+    lib.radau_solve.argtypes = [transform_pointer, c_int, c_int] + [doubles] * 5
     lib.radau_solve.restype = None
+    lib.lu_factor.argtypes = [doubles, c_int]
+    lib.lu_factor.restype = c_int
+    lib.lu_solve.argtypes = [doubles, c_int, doubles]
+    lib.lu_solve.restype = None
     t, t_inverse = (np.ascontiguousarray(m.ravel()) for m in (T, T_INVERSE))
     transform = Transform(t.ctypes.data_as(doubles), t_inverse.ctypes.data_as(doubles), symbolic.RADAU_GAMMA0,
                           symbolic.RADAU_ALPHA, symbolic.RADAU_BETA)
@@ -99,12 +104,12 @@ def newton_step(radau_linear, dfv: np.ndarray, dfx: np.ndarray, h: float, g: np.
     m, nx = dfx.shape
     pointer = lambda array: array.ctypes.data_as(ctypes.POINTER(ctypes.c_double))  # noqa: E731
     dfv, dfx = np.asfortranarray(dfv), np.asfortranarray(dfx)
-    real, real_pivots, complex_, complex_pivots = np.zeros(m * m), np.zeros(m), np.zeros(2 * m * m), np.zeros(m)
+    real, complex_ = np.zeros(m * m + 3 * m), np.zeros(2 * m * m + 3 * m)  # LU_SIZE, COMPLEX_LU_SIZE
     assert lib.radau_factorise(ctypes.byref(transform), pointer(dfv), pointer(dfx), m, nx, h, pointer(real),
-                               pointer(real_pivots), pointer(complex_), pointer(complex_pivots)) == 0
+                               pointer(complex_)) == 0
     g, step, work = np.array(g, dtype=float), np.zeros(3 * m), np.zeros(3 * m)
-    lib.radau_solve(ctypes.byref(transform), m, nx, pointer(real), pointer(real_pivots), pointer(complex_),
-                    pointer(complex_pivots), pointer(g), pointer(step), pointer(work))
+    lib.radau_solve(ctypes.byref(transform), m, nx, pointer(real), pointer(complex_), pointer(g), pointer(step),
+                    pointer(work))
     return step
 
 
@@ -153,6 +158,83 @@ def test_the_transformed_solve_is_the_dense_solve_on_the_drives_jacobian(radau_l
     _, dfv, dfx = numerics.algebraic(np.zeros(len(numerics.states) + len(numerics.implicit)), start["state"],
                                      start["input"], start["parameter"], 0.0)
     assert_same_solution(radau_linear, np.array(dfv), np.array(dfx), h)
+
+
+def sparse_matrix(rng, n: int) -> np.ndarray:
+    """A random n x n matrix with about 70 % exact zeros, a nonzero diagonal and some rows scaled up,
+    so that partial pivoting exchanges rows (the shape of a model's iteration matrix: each residual
+    depends on a few unknowns)."""
+    a = rng.standard_normal((n, n)) * (rng.random((n, n)) < 0.3) + np.diag(0.1 + rng.random(n))
+    return a * np.where(rng.random(n) < 0.3, 50.0, 1.0)[:, None]
+
+
+def dense_elimination(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Gaussian elimination with partial pivoting on every entry (no zero skipped), in the order of
+    radau_linear.c: multipliers l_ik = a_ik / a_kk, a_ij -= l_ik a_kj, then b_i -= l_ij x_j for j
+    ascending and x_j = b_j / u_jj, b_i -= u_ij x_j for j descending."""
+    a, b, n = [list(map(float, row)) for row in a], list(map(float, b)), len(b)
+    for k in range(n):
+        p = max(range(k, n), key=lambda i: (abs(a[i][k]), -i))
+        a[k], a[p], b[k], b[p] = a[p], a[k], b[p], b[k]
+        for i in range(k + 1, n):
+            a[i][k] /= a[k][k]
+            for j in range(k + 1, n):
+                a[i][j] -= a[i][k] * a[k][j]
+    for j in range(n):
+        for i in range(j + 1, n):
+            b[i] -= a[i][j] * b[j]
+    for j in reversed(range(n)):
+        b[j] /= a[j][j]
+        for i in range(j):
+            b[i] -= a[i][j] * b[j]
+    return np.array(b)
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 8, 12])
+def test_the_sparse_lu_is_the_dense_elimination_bit_for_bit(radau_linear, n):
+    lib = radau_linear[0]
+    pointer = lambda array: array.ctypes.data_as(ctypes.POINTER(ctypes.c_double))  # noqa: E731
+    rng = np.random.default_rng(n)
+    exchanged = 0
+    for _ in range(20):
+        a, b = sparse_matrix(rng, n), rng.standard_normal(n)
+        lu = np.zeros(n * n + 3 * n)  # LU_SIZE(n)
+        lu[:n * n] = a.ravel(order="F")
+        assert lib.lu_factor(pointer(lu), n) == 0
+        exchanged += int(np.any(lu[n * n:n * n + n] != np.arange(n)))
+        x = b.copy()
+        lib.lu_solve(pointer(lu), n, pointer(x))
+        assert np.array_equal(x, dense_elimination(a, b))
+        assert np.max(np.abs(a @ x - b)) <= 1e-12 * (np.max(np.abs(a)) * np.max(np.abs(x)) + np.max(np.abs(b)))
+    assert n == 1 or exchanged > 0  # the pivoting was exercised
+
+
+def test_a_singular_matrix_is_refused_and_a_nan_reaches_the_solution(radau_linear):
+    """Skipping zeros neither hides a zero pivot nor stops a NaN entry (a model evaluation that
+    failed) from reaching the Newton step, where the runtime sees it."""
+    lib = radau_linear[0]
+    pointer = lambda array: array.ctypes.data_as(ctypes.POINTER(ctypes.c_double))  # noqa: E731
+
+    def factorised(a):
+        lu = np.zeros(a.size + 3 * len(a))
+        lu[:a.size] = a.ravel(order="F")
+        return lu if lib.lu_factor(pointer(lu), len(a)) == 0 else None
+
+    for singular in ([[1.0, 2.0], [2.0, 4.0]], [[0.0, 1.0], [0.0, 1.0]], [[1.0, 0.0, 0.0], [0.0, 0.0, 3.0], [0.0, 0.0, 1.0]]):
+        assert factorised(np.array(singular)) is None
+    lu = factorised(np.array([[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [np.nan, 0.0, 1.0]]))
+    x = np.ones(3)
+    lib.lu_solve(pointer(lu), 3, pointer(x))
+    assert np.isnan(x[2]) and np.all(np.isfinite(x[:2]))
+
+
+@pytest.mark.parametrize("h", [1e-5, 1e-3, 0.1])
+def test_the_transformed_solve_is_the_dense_solve_on_sparse_matrices(radau_linear, h):
+    rng = np.random.default_rng(3)
+    for m, nx in ((6, 6), (7, 4)):
+        dfv = sparse_matrix(rng, m)
+        dfx = 100.0 * rng.standard_normal((m, nx)) * (rng.random((m, nx)) < 0.3)
+        assert_same_solution(radau_linear, dfv, dfx, h)
 
 
 IMPLICIT = """model Implicit

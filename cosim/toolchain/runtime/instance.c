@@ -33,6 +33,7 @@
 #define JACOBIAN_REUSE 1e-3            /* a faster contraction keeps the linearisation (RADAU5's thet) */
 #define SAFETY 0.9
 #define MAX_SUBSTEPS 1000000
+#define MAX_STAGES 3 /* Radau IIA's (radau_linear.h's transformation is for 3) */
 
 
 /* ---- layout of the values array (see model.h) ---- */
@@ -111,18 +112,16 @@ static const char *equation_origin(int row) {
  *   dF/d[xdot; zr] (m x m) and dF/dx (m x n_x) at the start of a substep (MODEL.algebraic),
  *   the stage iteration matrix [I (x) F_xdot + h A (x) F_x, I (x) F_zr] (n x n) as the LUs of its
  *   real block [F_xdot + h gamma0 F_x, F_zr] (m x m, also the error filter) and of its complex
- *   block [F_xdot + h (alpha - i beta) F_x, F_zr] (2 m x m, radau_linear.h), for h = MEM_H_LU,
- *   with their pivots, the stages W of the last accepted substep, of size MEM_H_PREV, and the
- *   input derivatives du for the next communication step (part of the FMU state with the rest). */
+ *   block [F_xdot + h (alpha - i beta) F_x, F_zr] (2 m x m), for h = MEM_H_LU, with their pivots
+ *   and envelopes (radau_linear.h), the stages W of the last accepted substep, of size MEM_H_PREV,
+ *   and the input derivatives du for the next communication step (part of the FMU state). */
 enum { MEM_H_LU, MEM_H_PREV, MEM_LINEARISED, N_MEM_SCALARS }; /* 0: none, 0: none, 0: no */
 static int n_eq(void) { return MODEL.n_x + MODEL.n_zr; }
 static int mem_dfv(void) { return N_MEM_SCALARS; }
 static int mem_dfx(void) { return mem_dfv() + n_eq() * n_eq(); }
 static int mem_real_lu(void) { return mem_dfx() + n_eq() * MODEL.n_x; }
-static int mem_real_pivots(void) { return mem_real_lu() + n_eq() * n_eq(); }
-static int mem_complex_lu(void) { return mem_real_pivots() + n_eq(); }
-static int mem_complex_pivots(void) { return mem_complex_lu() + 2 * n_eq() * n_eq(); }
-static int mem_w_prev(void) { return mem_complex_pivots() + n_eq(); }
+static int mem_complex_lu(void) { return mem_real_lu() + LU_SIZE(n_eq()); }
+static int mem_w_prev(void) { return mem_complex_lu() + COMPLEX_LU_SIZE(n_eq()); }
 static int mem_du(void) { return mem_w_prev() + n_unknowns(); }
 static int memory_size(void) { return mem_du() + MODEL.n_u; }
 
@@ -174,7 +173,7 @@ static int factorise(Instance *inst, double h) {
     double *mem = inst->state.memory;
     mem[MEM_H_LU] = 0.0;
     if (radau_factorise(&MODEL.transform, mem + mem_dfv(), mem + mem_dfx(), n_eq(), MODEL.n_x, h, mem + mem_real_lu(),
-                        mem + mem_real_pivots(), mem + mem_complex_lu(), mem + mem_complex_pivots()) != 0)
+                        mem + mem_complex_lu()) != 0)
         return -1;
     mem[MEM_H_LU] = h;
     return 0;
@@ -183,21 +182,33 @@ static int factorise(Instance *inst, double h) {
 /* Initial guess for the stages of a substep of size h: the collocation polynomial of the last
  * accepted substep extrapolated (its derivative, degree s - 1 through K_j at c_j, and likewise
  * Zr); without one, the current xdot and zr at every stage. */
-static void predict(const Instance *inst, double h, double *W) {
-    const double *values = inst->state.values, *prev = inst->state.memory + mem_w_prev();
-    const double h_prev = inst->state.memory[MEM_H_PREV];
+static void predict(const Instance *inst, double h, double *restrict W) {
+    const double *values = inst->state.values, *restrict prev = inst->state.memory + mem_w_prev();
+    const double h_prev = inst->state.memory[MEM_H_PREV], *c = MODEL.c;
     const int s = MODEL.n_stages, nx = MODEL.n_x, nzr = MODEL.n_zr;
     int i, j, k, l;
     for (i = 0; i < s; i++) {
-        double tau = 1.0 + MODEL.c[i] * h / h_prev; /* stage i in units of the last substep */
-        for (l = 0; l < nx; l++) W[i * nx + l] = h_prev > 0.0 ? 0.0 : values[off_xdot() + l];
-        for (l = 0; l < nzr; l++) W[s * nx + i * nzr + l] = h_prev > 0.0 ? 0.0 : values[off_z() + MODEL.zr_index[l]];
-        for (j = 0; j < s && h_prev > 0.0; j++) {
-            double basis = 1.0; /* Lagrange polynomial of node j at tau */
+        double *K = W + i * nx, *Zr = W + s * nx + i * nzr, basis[MAX_STAGES];
+        const double tau = 1.0 + c[i] * h / h_prev; /* stage i in units of the last substep */
+        if (!(h_prev > 0.0)) {
+            for (l = 0; l < nx; l++) K[l] = values[off_xdot() + l];
+            for (l = 0; l < nzr; l++) Zr[l] = values[off_z() + MODEL.zr_index[l]];
+            continue;
+        }
+        for (j = 0; j < s; j++) { /* the Lagrange polynomial of node j at tau */
+            basis[j] = 1.0;
             for (k = 0; k < s; k++)
-                if (k != j) basis *= (tau - MODEL.c[k]) / (MODEL.c[j] - MODEL.c[k]);
-            for (l = 0; l < nx; l++) W[i * nx + l] += basis * prev[j * nx + l];
-            for (l = 0; l < nzr; l++) W[s * nx + i * nzr + l] += basis * prev[s * nx + j * nzr + l];
+                if (k != j) basis[j] *= (tau - c[k]) / (c[j] - c[k]);
+        }
+        for (l = 0; l < nx; l++) {
+            double sum = 0.0;
+            for (j = 0; j < s; j++) sum += basis[j] * prev[j * nx + l];
+            K[l] = sum;
+        }
+        for (l = 0; l < nzr; l++) {
+            double sum = 0.0;
+            for (j = 0; j < s; j++) sum += basis[j] * prev[s * nx + j * nzr + l];
+            Zr[l] = sum;
         }
     }
 }
@@ -224,8 +235,8 @@ static double newton_stages(Instance *inst, const double *x0, double t0, double 
     for (*iterations = 1; *iterations <= NEWTON_MAX_ITERATIONS; ++*iterations) {
         double norm = 0.0;
         if (call(inst, &MODEL.stage_residual, args, 7, results, 1) != 0) break;
-        radau_solve(&MODEL.transform, n_eq(), nx, mem + mem_real_lu(), mem + mem_real_pivots(), mem + mem_complex_lu(),
-                    mem + mem_complex_pivots(), inst->G, dW, inst->transformed);
+        radau_solve(&MODEL.transform, n_eq(), nx, mem + mem_real_lu(), mem + mem_complex_lu(), inst->G, dW,
+                    inst->transformed);
         for (j = 0; j < s; j++) /* a state derivative: judged by the state increment it causes */
             for (l = 0; l < nx; l++) {
                 const double delta = h * dW[j * nx + l];
@@ -297,7 +308,7 @@ static double estimate_error(Instance *inst, const double *x0, double t0, double
         for (j = 0; j < nx; j++) rhs[i] += dfv[i + j * m] * e[j];
     }
     memcpy(e, rhs, sizeof(double) * (size_t)m);
-    lu_solve(mem + mem_real_lu(), m, mem + mem_real_pivots(), e);
+    lu_solve(mem + mem_real_lu(), m, e);
     err = error_norm(inst, e, x0, x1);
     if (refine && !(err <= 1.0)) {
         const double *args[5];
@@ -309,7 +320,7 @@ static double estimate_error(Instance *inst, const double *x0, double t0, double
         results[0] = inst->G;
         if (call(inst, &MODEL.algebraic, args, 5, results, 1) != 0) return NAN;
         for (i = 0; i < m; i++) e[i] = rhs[i] - h * MODEL.transform.gamma0 * inst->G[i];
-        lu_solve(mem + mem_real_lu(), m, mem + mem_real_pivots(), e);
+        lu_solve(mem + mem_real_lu(), m, e);
         err = error_norm(inst, e, x0, x1);
     }
     return err;
@@ -384,21 +395,20 @@ Instance *instance_new(const char *name, LogFn log, void *log_env, int logging_o
     inst->transformed = calloc(scratch, sizeof(double));
     inst->state_scale = calloc(scratch, sizeof(double));
     inst->G = calloc(scratch, sizeof(double));
-    inst->JG = calloc(scratch * scratch, sizeof(double));
+    inst->JG = calloc(LU_SIZE(scratch), sizeof(double));
     inst->x_new = calloc(scratch, sizeof(double));
     inst->x_e = calloc(scratch, sizeof(double));
     inst->u_t = calloc((size_t)MODEL.n_u + 1, sizeof(double));
     inst->e = calloc(scratch, sizeof(double));
     inst->rhs = calloc(scratch, sizeof(double));
     inst->v = calloc(scratch, sizeof(double));
-    inst->pivots = calloc(scratch, sizeof(double));
     inst->work_w = calloc((size_t)sz_w + 1, sizeof(double));
     inst->work_iw = calloc((size_t)sz_iw + 1, sizeof(long long));
     inst->work_arg = calloc((size_t)sz_arg + 1, sizeof(double *));
     inst->work_res = calloc((size_t)sz_res + 1, sizeof(double *));
     if (!inst->name || !inst->state.values || !inst->state.memory || !inst->W || !inst->W_trial || !inst->transformed ||
         !inst->state_scale || !inst->G || !inst->JG || !inst->x_new || !inst->x_e || !inst->u_t || !inst->e || !inst->rhs ||
-        !inst->v || !inst->pivots || !inst->work_w || !inst->work_iw || !inst->work_arg || !inst->work_res) {
+        !inst->v || !inst->work_w || !inst->work_iw || !inst->work_arg || !inst->work_res) {
         instance_free(inst);
         return NULL;
     }
@@ -413,7 +423,7 @@ void instance_free(Instance *inst) {
     free(inst->handed_out);
     free(inst->name); free(inst->state.values); free(inst->state.memory); free(inst->W); free(inst->W_trial);
     free(inst->transformed); free(inst->state_scale); free(inst->G); free(inst->JG); free(inst->x_new); free(inst->x_e);
-    free(inst->u_t); free(inst->e); free(inst->rhs); free(inst->v); free(inst->pivots); free(inst->work_w);
+    free(inst->u_t); free(inst->e); free(inst->rhs); free(inst->v); free(inst->work_w);
     free(inst->work_iw); free(inst->work_arg); free(inst->work_res);
     free(inst);
 }
@@ -449,9 +459,9 @@ static int newton(Instance *inst, const GeneratedFunction *f, double *v, int n, 
         double max_delta = 0.0;
         if (call(inst, f, args, 5, results, 2) != 0) break;
         *failed_row = largest_entry(r, n);
-        if (!isfinite(r[*failed_row]) || lu_factor(inst->JG, n, inst->pivots) != 0) break;
+        if (!isfinite(r[*failed_row]) || lu_factor(inst->JG, n) != 0) break;
         for (i = 0; i < n; i++) inst->W_trial[i] = -r[i];
-        lu_solve(inst->JG, n, inst->pivots, inst->W_trial);
+        lu_solve(inst->JG, n, inst->W_trial);
         for (i = 0; i < n; i++) {
             double scale = 1e-12 + 1e-12 * fabs(v[i]);
             v[i] += inst->W_trial[i];

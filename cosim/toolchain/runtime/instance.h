@@ -40,7 +40,7 @@ typedef struct {
     int logging_on;
     InstanceState state;
     /* scratch for the solver, allocated once at instantiation */
-    double *W, *W_trial, *transformed, *state_scale, *G, *JG, *x_new, *x_e, *e, *rhs, *v, *pivots, *work_w;
+    double *W, *W_trial, *transformed, *state_scale, *G, *JG, *x_new, *x_e, *e, *rhs, *v, *work_w;
     double *u_t;                  /* the inputs at a time within the step (first-order hold) */
     int n_work_res;
     double step_rtol, step_atol;  /* the tolerances of the current doStep's error control */
