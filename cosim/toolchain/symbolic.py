@@ -80,7 +80,13 @@ _FUNCTIONS = {
     "sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "asin": ca.asin, "acos": ca.acos, "atan": ca.atan,
     "atan2": ca.atan2, "sinh": ca.sinh, "cosh": ca.cosh, "tanh": ca.tanh, "exp": ca.exp,
     "log": ca.log, "log10": ca.log10, "sqrt": ca.sqrt, "abs": ca.fabs, "sign": ca.sign,
-    "min": ca.fmin, "max": ca.fmax, "floor": ca.floor, "ceil": ca.ceil,
+    # min and max as selections, not CasADi's fmin/fmax: those are calls into libm in the generated
+    # C, each spilling the live registers (a drive's stage residual makes 25 of them, a fifth of
+    # its cost). The same values and derivatives, except at an exact tie (the left operand's
+    # derivative, where fmin/fmax take half of each: both are valid for the iteration matrix) and
+    # for a NaN in the right operand, which propagates instead of being ignored.
+    "min": lambda a, b: ca.if_else(a <= b, a, b), "max": lambda a, b: ca.if_else(a >= b, a, b),
+    "floor": ca.floor, "ceil": ca.ceil,
     "no_event": lambda a: a, "smooth": lambda order, a: a, "homotopy": lambda actual, simplified: actual,
     "if": ca.if_else,
 }
