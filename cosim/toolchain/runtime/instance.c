@@ -445,9 +445,11 @@ Status instance_enter_initialization(Instance *inst) {
     return STATUS_OK;
 }
 
-/* Newton's method on r(v) = 0 for the init or algebraic function, args = (v, x, u, p, t).
- * Returns the number of iterations, or -1 (with the largest residual's row in *failed_row). */
-static int newton(Instance *inst, const GeneratedFunction *f, double *v, int n, int *failed_row) {
+/* Newton's method on r(v) = 0 for the init or algebraic function, args = (v, x, u, p, t); an
+ * affine r is solved by the first step (to the rounding of its LU, which a second step would
+ * only confirm). Returns the number of iterations, or -1 (with the largest residual's row in
+ * *failed_row). */
+static int newton(Instance *inst, const GeneratedFunction *f, int affine, double *v, int n, int *failed_row) {
     double *values = inst->state.values, *r = inst->G;
     const double t = inst->state.time;
     const double *args[5];
@@ -467,7 +469,7 @@ static int newton(Instance *inst, const GeneratedFunction *f, double *v, int n, 
             v[i] += inst->W_trial[i];
             if (fabs(inst->W_trial[i]) / scale > max_delta) max_delta = fabs(inst->W_trial[i]) / scale;
         }
-        if (max_delta <= 1.0) return it;
+        if (max_delta <= 1.0 || affine) return it;
     }
     return n > 0 ? -1 : 0;
 }
@@ -480,7 +482,7 @@ static Status solve_consistent(Instance *inst, int initializing, const char *cal
     int row = 0, k = first_non_finite(inst->state.values, MODEL.n_values);
     if (k >= 0) return fail(inst, "%s is not finite at t = %g s", value_name(k), t);
     gather(inst, inst->W, n_free);
-    if (newton(inst, initializing ? &MODEL.init : &MODEL.algebraic, inst->W, n, &row) < 0) {
+    if (newton(inst, initializing ? &MODEL.init : &MODEL.algebraic, !initializing && MODEL.affine, inst->W, n, &row) < 0) {
         instance_log(inst, STATUS_ERROR, "logStatusError",
                      "%s: Newton iteration did not converge at t = %g s; the largest residual is in %s", caller, t,
                      row < MODEL.n_x + MODEL.n_zr ? equation_origin(row) : "an initial equation");
@@ -618,7 +620,7 @@ Status instance_do_step(Instance *inst, double t, double h_comm) {
     if (inst->state.stale) { /* xdot0 and zr0 for the inputs set since the last step, for the error
                               * estimate; if that fails, the stage solve below reports where */
         gather(inst, W, 0);
-        if (newton(inst, &MODEL.algebraic, W, nx + MODEL.n_zr, &k) >= 0) scatter(inst, W, 0);
+        if (newton(inst, &MODEL.algebraic, MODEL.affine, W, nx + MODEL.n_zr, &k) >= 0) scatter(inst, W, 0);
     }
     /* the estimate, of the embedded order-3 solution, is pessimistic for the order-5 one: it is held
      * to RADAU5's rtol' = 0.1 rtol^(2/3), atol' = atol rtol' / rtol */

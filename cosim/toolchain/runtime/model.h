@@ -32,6 +32,8 @@ typedef struct {
     int n_free;      /* states whose start value is computed at initialisation */
     int n_stages;    /* Radau IIA stages s */
     int n_values;    /* 2 n_x + n_z + n_u + n_p */
+    int affine;      /* 1 if F is affine in [xdot; zr] (dF/d[xdot; zr] free of them): one Newton step
+                      * solves the algebraic system exactly */
     const char *const *names;     /* [n_values] variable name per value reference */
     const double *start;          /* [n_values] start values */
     const double *nominal;        /* [n_values] Modelica nominal (default 1): scales the absolute tolerance */
