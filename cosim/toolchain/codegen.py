@@ -150,7 +150,7 @@ static const double MAX[] = {_c_bounds((e.max for e in layout), "INFINITY")};
 const ModelInfo MODEL = {{
     {_c_string(numerics.model.name)}, {_c_string(token)},
     {len(numerics.states)}, {len(numerics.algebraics)}, {len(numerics.inputs)}, {len(numerics.parameters)},
-    {len(numerics.implicit)}, {len(numerics.free_states)}, {len(RADAU_C)}, {len(model_values)},
+    {len(numerics.implicit)}, {len(numerics.free_states)}, {len(model_values)},
     {int(numerics.derivatives is not None)},
     NAMES, START, NOMINAL, ZR_INDEX, FREE_INDEX, EQUATION_ORIGIN,
     {{model_init, model_init_work}},

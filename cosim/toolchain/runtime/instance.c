@@ -33,7 +33,6 @@
 #define JACOBIAN_REUSE 1e-3            /* a faster contraction keeps the linearisation (RADAU5's thet) */
 #define SAFETY 0.9
 #define MAX_SUBSTEPS 1000000
-#define MAX_STAGES 3 /* Radau IIA's (radau_linear.h's transformation is for 3) */
 
 
 /* ---- layout of the values array (see model.h) ---- */
@@ -41,7 +40,7 @@ static int off_z(void) { return MODEL.n_x; }
 static int off_u(void) { return MODEL.n_x + MODEL.n_z; }
 static int off_p(void) { return MODEL.n_x + MODEL.n_z + MODEL.n_u; }
 static int off_xdot(void) { return MODEL.n_x + MODEL.n_z + MODEL.n_u + MODEL.n_p; }
-static int n_unknowns(void) { return MODEL.n_stages * (MODEL.n_x + MODEL.n_zr); }
+static int n_unknowns(void) { return RADAU_STAGES * (MODEL.n_x + MODEL.n_zr); }
 static int n_init_unknowns(void) { return MODEL.n_x + MODEL.n_zr + MODEL.n_free; }
 int instance_n_values(void) { return MODEL.n_values + N_SOLVER_SETTINGS; }
 
@@ -185,10 +184,10 @@ static int factorise(Instance *inst, double h) {
 static void predict(const Instance *inst, double h, double *restrict W) {
     const double *values = inst->state.values, *restrict prev = inst->state.memory + mem_w_prev();
     const double h_prev = inst->state.memory[MEM_H_PREV], *c = MODEL.c;
-    const int s = MODEL.n_stages, nx = MODEL.n_x, nzr = MODEL.n_zr;
+    const int s = RADAU_STAGES, nx = MODEL.n_x, nzr = MODEL.n_zr;
     int i, j, k, l;
     for (i = 0; i < s; i++) {
-        double *K = W + i * nx, *Zr = W + s * nx + i * nzr, basis[MAX_STAGES];
+        double *K = W + i * nx, *Zr = W + s * nx + i * nzr, basis[RADAU_STAGES];
         const double tau = 1.0 + c[i] * h / h_prev; /* stage i in units of the last substep */
         if (!(h_prev > 0.0)) {
             for (l = 0; l < nx; l++) K[l] = values[off_xdot() + l];
@@ -221,7 +220,7 @@ static void predict(const Instance *inst, double h, double *restrict W) {
  * taken, or -1 if the iteration fails, diverges or contracts too slowly. */
 static double newton_stages(Instance *inst, const double *x0, double t0, double h, double *W, int *iterations,
                             NewtonDiagnostic *diag) {
-    const int n = n_unknowns(), nx = MODEL.n_x, s = MODEL.n_stages, nk = s * nx, nzr = MODEL.n_zr;
+    const int n = n_unknowns(), nx = MODEL.n_x, s = RADAU_STAGES, nk = s * nx, nzr = MODEL.n_zr;
     const double *values = inst->state.values, *mem = inst->state.memory;
     const double rtol = inst->step_rtol, atol = inst->step_atol;
     const double *args[7];
@@ -268,7 +267,7 @@ static void radau_update(const double *x0, double h, const double *W, double *x1
     int i, j;
     for (i = 0; i < MODEL.n_x; i++) {
         double sum = 0.0;
-        for (j = 0; j < MODEL.n_stages; j++) sum += MODEL.b[j] * W[j * MODEL.n_x + i];
+        for (j = 0; j < RADAU_STAGES; j++) sum += MODEL.b[j] * W[j * MODEL.n_x + i];
         x1[i] = x0[i] + h * sum;
     }
 }
@@ -278,7 +277,7 @@ static double error_norm(const Instance *inst, const double *e, const double *x0
     double sum = 0.0;
     int i;
     for (i = 0; i < MODEL.n_x; i++) {
-        double q = e[i] / (atol * MODEL.nominal[i] + rtol * fmax(fabs(x0[i]), fabs(x1[i])));
+        double q = e[i] / (atol * MODEL.nominal[i] + rtol * (fabs(x0[i]) > fabs(x1[i]) ? fabs(x0[i]) : fabs(x1[i])));
         sum += q * q;
     }
     return MODEL.n_x > 0 ? sqrt(sum / MODEL.n_x) : 0.0;
@@ -295,7 +294,7 @@ static double estimate_error(Instance *inst, const double *x0, double t0, double
                              const double *x1, int refine) {
     double *values = inst->state.values, *mem = inst->state.memory, *e = inst->e, *rhs = inst->rhs;
     const double *dfv = mem + mem_dfv(), *xdot0 = values + off_xdot();
-    const int nx = MODEL.n_x, m = n_eq(), s = MODEL.n_stages;
+    const int nx = MODEL.n_x, m = n_eq(), s = RADAU_STAGES;
     double err;
     int i, j;
     for (i = 0; i < nx; i++) {
@@ -303,10 +302,9 @@ static double estimate_error(Instance *inst, const double *x0, double t0, double
         for (j = 0; j < s; j++) sum += MODEL.error_weights[j] * W[j * nx + i];
         e[i] = h * sum;
     }
-    for (i = 0; i < m; i++) {
-        rhs[i] = 0.0;
-        for (j = 0; j < nx; j++) rhs[i] += dfv[i + j * m] * e[j];
-    }
+    for (i = 0; i < m; i++) rhs[i] = 0.0;
+    for (j = 0; j < nx; j++) /* column by column, each rhs_i summed in the same order */
+        for (i = 0; i < m; i++) rhs[i] += dfv[i + j * m] * e[j];
     memcpy(e, rhs, sizeof(double) * (size_t)m);
     lu_solve(mem + mem_real_lu(), m, e);
     err = error_norm(inst, e, x0, x1);
@@ -329,10 +327,10 @@ static double estimate_error(Instance *inst, const double *x0, double t0, double
 /* Stores the last stage of W (the end of the step) as the current xdot and zr. */
 static void store_last_stage(Instance *inst, const double *W) {
     double *values = inst->state.values;
-    int i, last = MODEL.n_stages - 1;
+    int i, last = RADAU_STAGES - 1;
     for (i = 0; i < MODEL.n_x; i++) values[off_xdot() + i] = W[last * MODEL.n_x + i];
     for (i = 0; i < MODEL.n_zr; i++)
-        values[off_z() + MODEL.zr_index[i]] = W[MODEL.n_stages * MODEL.n_x + last * MODEL.n_zr + i];
+        values[off_z() + MODEL.zr_index[i]] = W[RADAU_STAGES * MODEL.n_x + last * MODEL.n_zr + i];
 }
 
 /* Evaluates every algebraic from the states, derivatives and implicit algebraics. */
@@ -592,12 +590,12 @@ Status instance_set_input_derivatives(Instance *inst, const unsigned *vr, size_t
     return STATUS_OK;
 }
 
-/* Substep size control (RADAU5): h_new = h / quot, quot = err^(1/(s+1)) / fac within [1/8, 5],
- * the safety factor fac lowered when Newton needed many iterations. */
+/* Substep size control (RADAU5): h_new = h / quot, quot = err^(1/(s+1)) / fac within [1/8, 5]
+ * (s = 3: the fourth root), the safety factor fac lowered when Newton needed many iterations. */
 static double next_size(double h, double err, int iterations) {
-    double fac = fmin(SAFETY, SAFETY * (1 + 2 * NEWTON_MAX_ITERATIONS) / (iterations + 2 * NEWTON_MAX_ITERATIONS));
-    double quot = pow(err, 1.0 / (MODEL.n_stages + 1)) / fac;
-    return h / fmax(0.125, fmin(5.0, quot));
+    const double fac = SAFETY * (1 + 2 * NEWTON_MAX_ITERATIONS) / (iterations + 2 * NEWTON_MAX_ITERATIONS);
+    const double quot = sqrt(sqrt(err)) / (fac < SAFETY ? fac : SAFETY);
+    return h / (quot < 0.125 ? 0.125 : quot > 5.0 ? 5.0 : quot);
 }
 
 Status instance_do_step(Instance *inst, double t, double h_comm) {

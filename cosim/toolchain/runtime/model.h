@@ -30,7 +30,6 @@ typedef struct {
     int n_x, n_z, n_u, n_p;
     int n_zr;        /* algebraics solved by Newton (the rest are explicit functions) */
     int n_free;      /* states whose start value is computed at initialisation */
-    int n_stages;    /* Radau IIA stages s */
     int n_values;    /* 2 n_x + n_z + n_u + n_p */
     int affine;      /* 1 if F is affine in [xdot; zr] (dF/d[xdot; zr] free of them): one Newton step
                       * solves the algebraic system exactly */
@@ -51,7 +50,7 @@ typedef struct {
     GeneratedFunction stage_residual;
     /* outputs(xdot, x, zr, u, p, t) -> z: every algebraic, explicit ones evaluated */
     GeneratedFunction outputs;
-    /* Radau IIA tableau: nodes c, weights b (x1 = x0 + h sum_j b_j K_j; stiffly accurate: b = last
+    /* Radau IIA tableau (RADAU_STAGES entries each): nodes c, weights b (x1 = x0 + h sum_j b_j K_j; stiffly accurate: b = last
      * row of A), the embedded error estimate
      * err = (F_xdot + h gamma0 F_x)^-1 F_xdot h (gamma0 xdot0 + sum_j d_j K_j) (d = error_weights),
      * and A's eigen-decomposition, from which the stage iteration matrix is built and solved

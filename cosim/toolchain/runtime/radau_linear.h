@@ -20,6 +20,8 @@
 #ifndef COSIM_RADAU_LINEAR_H
 #define COSIM_RADAU_LINEAR_H
 
+#define RADAU_STAGES 3 /* Radau IIA's s: the transformation is for 3 stages (order 5) */
+
 typedef struct {
     const double *t, *t_inverse; /* T and T^-1, 3 x 3 row-major */
     double gamma0, alpha, beta;  /* A's eigenvalues gamma0 and alpha +- i beta */
