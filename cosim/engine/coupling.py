@@ -5,7 +5,8 @@ all outputs after all components stepped; Gauss-Seidel reads each component's ou
 right after it stepped, so components later in the order see sources that are already at
 t_{k+1} ("advanced").
 
-Jacobi computes every input of a pass at once (with order 0, or with the native group).
+Jacobi computes every input of a pass at once (with order 0, or with the native group: its
+C code does, with the step's move of the sample history, as it starts the round).
 Components that declare ``steps_natively`` (FMUs) are then set (values, derivatives),
 stepped and read by one native call (``group``), shared with a worker thread (unless
 ``one_thread``) while the Python components step on the calling thread. Without a C
@@ -31,7 +32,7 @@ import numpy as np
 from .algorithm import CouplingStatistics, GaussSeidel, Iteration, Jacobi
 from .errors import ComponentError, ConfigurationError, ConvergenceError, CosimError, TerminationRequested
 from .exchange import FIRST, ITERATE, Exchange, ObjectExchange, Port
-from .group import Group, library
+from .group import Group, Inputs, describe_inputs, library
 from .initialization import Propagation
 from .system import System
 
@@ -144,7 +145,7 @@ class Coupling:
         start-up rules of extrapolation).
         """
         self._h = ticks * self._tick
-        self.exchange.advance(step_index, ticks)
+        self.exchange.advance(step_index, ticks, shift=not self.native)
         iteration = self._iteration
         if iteration is None:
             if step_index >= self._startup_steps:
@@ -269,10 +270,14 @@ class JacobiCoupling(Coupling):
                 component.do_step(time, h)
             self._read()
             return
-        exchange.compute_all(mode)
         group = self._group
-        if group is not None:
-            group.start(time, h)
+        if group is None:
+            exchange.compute_all(mode)
+        else:
+            inputs = self._inputs.get((exchange.pattern, mode))
+            if inputs is None:
+                inputs = self._inputs[(exchange.pattern, mode)] = self._native_inputs(mode)
+            group.start(time, h, inputs)
         try:
             for component, set_inputs, handle, values, derivatives, do_step in self._steps:
                 self._stepping = component
@@ -287,6 +292,14 @@ class JacobiCoupling(Coupling):
         if failure is not None:
             raise failure
 
+    def _native_inputs(self, mode: int) -> Inputs:
+        """The native group's description of ``compute_all`` for a pass of the current step
+        pattern; the first pass of a step moves the sample history down first."""
+        exchange = self.exchange
+        gather, weights = exchange.pass_arrays(mode)
+        return describe_inputs(exchange.samples, exchange.history_rows if mode == FIRST else 0, gather,
+                               weights, exchange.taylor)
+
     def _read(self) -> None:
         for component, get, handle, view in self._reads:
             self._stepping = component
@@ -296,6 +309,8 @@ class JacobiCoupling(Coupling):
         """Per component in stepping order: what a pass calls; while the components are set
         up, those that step natively go into the native group."""
         super()._ports_changed()
+        self._inputs: dict[tuple, Inputs] = {}
+        """Per (step pattern, mode): ``_native_inputs``."""
         if self._group is not None:
             self._group.close()
             self._group = None

@@ -126,15 +126,22 @@ class Exchange:
         self.build_ports()
         return True
 
-    def advance(self, step_index: int, ticks: int) -> None:
+    @property
+    def history_rows(self) -> int:
+        """How many sample rows below the latest a step moves down (m + 1, 0 for order 0)."""
+        return self._order_m + 1 if self._order_m else 0
+
+    def advance(self, step_index: int, ticks: int, shift: bool = True) -> None:
         """Shift the samples for a step of ``ticks`` after ``step_index`` steps (it selects
-        the start-up rules of extrapolation)."""
+        the start-up rules of extrapolation); ``shift`` False leaves the rows to the native
+        group, which moves them as it computes the step's first inputs (`pass_arrays`)."""
         m = self._order_m
         if not m:
             return
-        samples = self.samples
-        for row in range(m + 1, 0, -1):
-            np.copyto(samples[row], samples[row - 1])
+        if shift:
+            samples = self.samples
+            for row in range(m + 1, 0, -1):
+                np.copyto(samples[row], samples[row - 1])
         t = self._ticks
         for row in range(m + 1, 0, -1):
             t[row] = t[row - 1]
@@ -166,12 +173,23 @@ class Exchange:
         if self._order_m == 0:
             self.signals.take(self._sources, out=self.inputs, mode="clip")
             return
+        self._flat_samples.take(self._gather[mode], out=self._gathered, mode="clip")
+        np.multiply(self._current_plan()[mode], self._gathered, out=self._product)
+        np.add.reduce(self._product, axis=1, out=self.taylor)  # as np.sum, without its wrapper
+
+    def pass_arrays(self, mode: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """What `compute_all` multiplies in a pass of the current step pattern: flat indices
+        (m+1, n_links) into the samples and weights (m+1, m+1, n_links); for order 0 the
+        latest values' columns (1, n_links) and no weights."""
+        if self._order_m == 0:
+            return self._sources[np.newaxis], None
+        return self._gather[mode], self._current_plan()[mode]
+
+    def _current_plan(self) -> tuple[np.ndarray, np.ndarray]:
         plan = self._plans.get(self.pattern)
         if plan is None:
             plan = self._plans[self.pattern] = self._plan_all(self.pattern)
-        self._flat_samples.take(self._gather[mode], out=self._gathered, mode="clip")
-        np.multiply(plan[mode], self._gathered, out=self._product)
-        np.add.reduce(self._product, axis=1, out=self.taylor)  # as np.sum, without its wrapper
+        return plan
 
     def set_inputs(self, port: Port, mode: int) -> None:
         """Compute and set one component's inputs (and derivatives)."""

@@ -5,7 +5,9 @@ function pointers, the value references and buffers of its inputs, of their deri
 (FMI 2, with the orders array) and of its outputs, and pointers to the component's time and
 noSetFMUStatePriorToCurrentPoint flag), handed out by the component
 (``FmuComponent.group_member``), so this module knows nothing of FMPy. A round (``start``
-then ``finish``) does set -> set input derivatives -> doStep -> get for every member; with
+then ``finish``) first computes every input of the pass from the exchange's samples
+(``Inputs``: what ``Exchange.compute_all`` computes, to the bit, and the step's move of the
+sample history), then does set -> set input derivatives -> doStep -> get for every member; with
 ``threaded`` a persistent worker thread claims members too, so the caller can step other
 components (Python ones) in between, with the GIL released while waiting in ``finish``. A
 failure is handed back to the failing member's component (``group_failure``), which builds
@@ -37,13 +39,16 @@ import weakref
 from ctypes import CDLL, POINTER, Structure, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 
+import numpy as np
+
 from cosim import compilers
 from cosim.cache import cache_dir
 
 from .errors import CosimError
 
 SOURCE = Path(__file__).with_name("native") / "group.c"
-FLAGS = ("-O2", "-std=c11", "-D_POSIX_C_SOURCE=200809L", "-fPIC", "-shared", "-pthread")
+FLAGS = ("-O2", "-std=c11", "-ffp-contract=off", "-D_POSIX_C_SOURCE=200809L", "-fPIC", "-shared", "-pthread")
+"""``-ffp-contract=off``: no fused multiply-add, so the inputs are the doubles numpy computes."""
 SET, DO_STEP, GET, TERMINATE, SET_DERIVATIVES = 1, 2, 3, 4, 5
 """The failing call of a member, as reported by the C code."""
 SPIN_US = 50.0
@@ -78,6 +83,46 @@ class Member(Structure):
         ("call", c_int),
         ("status", c_int),
     ]
+
+
+class Inputs(Structure):
+    """Every input of a pass, computed by the C code before a round (the C ``Inputs``): the
+    exchange's sample buffer, gather indices, weights and Taylor rows (``exchange.Exchange``)."""
+
+    _fields_ = [
+        ("samples", c_void_p),
+        ("shift_rows", c_size_t),
+        ("columns", c_size_t),
+        ("gather", c_void_p),
+        ("weights", c_void_p),
+        ("taylor", c_void_p),
+        ("terms", c_size_t),
+        ("depth", c_size_t),
+        ("count", c_size_t),
+    ]
+
+
+def describe_inputs(samples: np.ndarray, shift_rows: int, gather: np.ndarray, weights: np.ndarray | None,
+           taylor: np.ndarray) -> Inputs:
+    """The C description of a pass's inputs (the arrays must outlive it): ``taylor`` (terms x
+    count) = the sums over j of ``weights`` (terms x depth x count) times the samples at the flat
+    indices ``gather`` (depth x count) of ``samples`` (rows x columns), after rows 1 ..
+    ``shift_rows`` took the row above; without weights, ``taylor`` (1 x count) takes the samples
+    at ``gather`` (1 x count)."""
+    terms, count = taylor.shape
+    depth = len(gather)
+    checks = [samples.flags.c_contiguous and samples.dtype == np.float64 and shift_rows < len(samples),
+              taylor.flags.c_contiguous and taylor.dtype == np.float64,
+              gather.flags.c_contiguous and gather.dtype == np.intp and gather.shape[1] == count,
+              (depth == terms == 1) if weights is None else (
+                  weights.flags.c_contiguous and weights.dtype == np.float64
+                  and weights.shape == (terms, depth, count))]
+    if not all(checks):
+        raise ValueError(f"inputs: arrays of the wrong layout ({samples.shape}, {gather.shape}, "
+                         f"{None if weights is None else weights.shape}, {taylor.shape})")
+    return Inputs(samples=samples.ctypes.data, shift_rows=shift_rows, columns=samples.shape[1],
+                  gather=gather.ctypes.data, weights=None if weights is None else weights.ctypes.data,
+                  taylor=taylor.ctypes.data, terms=terms, depth=depth, count=count)
 
 
 def _sha256(path: Path) -> str:
@@ -149,7 +194,7 @@ def _load(compiler: str, directory: Path) -> CDLL | None:
         return None
     library.group_new.argtypes = [POINTER(Member), c_int, c_int, c_double]
     library.group_new.restype = c_void_p
-    library.group_start.argtypes = [c_void_p, c_double, c_double]
+    library.group_start.argtypes = [c_void_p, c_double, c_double, POINTER(Inputs)]
     library.group_start.restype = None
     library.group_finish.argtypes = [c_void_p]
     library.group_finish.restype = c_int
@@ -179,9 +224,10 @@ class Group:
         self._start, self._finish = library.group_start, library.group_finish
         self._close = weakref.finalize(self, library.group_free, handle)
 
-    def start(self, time: float, step_size: float) -> None:
-        """Begin a round from ``time`` (s); with a worker it runs while the caller goes on."""
-        self._start(self._handle, time, step_size)
+    def start(self, time: float, step_size: float, inputs: Inputs | None = None) -> None:
+        """Compute ``inputs`` (see `describe_inputs`), then begin a round from ``time`` (s); with a
+        worker it runs while the caller goes on."""
+        self._start(self._handle, time, step_size, inputs)
 
     def finish(self):
         """Complete the round; the ComponentError (or TerminationRequested) of the first

@@ -12,6 +12,9 @@
  *
  * Waiting (the worker for a round, the caller for the worker) spins for up to `spin_us`
  * microseconds, then sleeps on a condition variable.
+ *
+ * A round may first compute every input of the pass (`Inputs`, cosim/engine/exchange.py's
+ * compute_all in C: the same products and sums in the same order, so the same doubles).
  */
 #include <pthread.h>
 #include <signal.h>
@@ -19,6 +22,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 enum { CALL_SET = 1, CALL_DO_STEP = 2, CALL_GET = 3, CALL_TERMINATE = 4, CALL_SET_DERIVATIVES = 5 };
@@ -50,6 +54,41 @@ typedef struct {
     const int *forward_only;  /* noSetFMUStatePriorToCurrentPoint */
     int call, status;         /* out: the failing call (CALL_*) and its FMI status */
 } Member;
+
+/* Every input of a pass from the exchange's sample buffer: rows 1 .. shift_rows first take
+ * the row above them (the step's history moves down), then the input derivative of order d
+ * (d = 0: the value) of input i is the sum over j of weights[d][j][i] * samples[gather[j][i]],
+ * added in the order of j (without weights: samples[gather[0][i]], the latest value). */
+typedef struct {
+    double *samples;          /* rows x columns, row 0 the latest exchanged outputs */
+    size_t shift_rows, columns;
+    const ptrdiff_t *gather;  /* depth x count flat indices into samples */
+    const double *weights;    /* terms x depth x count, or NULL (terms = depth = 1) */
+    double *taylor;           /* terms x count: the inputs, then their derivatives */
+    size_t terms, depth, count;
+} Inputs;
+
+static void compute_inputs(const Inputs *in) {
+    for (size_t r = in->shift_rows; r > 0; r--)
+        memcpy(in->samples + r * in->columns, in->samples + (r - 1) * in->columns,
+               in->columns * sizeof(double));
+    const double *s = in->samples;
+    const ptrdiff_t *g = in->gather;
+    size_t n = in->count;
+    if (!in->weights) {
+        for (size_t i = 0; i < n; i++) in->taylor[i] = s[g[i]];
+        return;
+    }
+    for (size_t d = 0; d < in->terms; d++) {
+        const double *w = in->weights + d * in->depth * n;
+        double *out = in->taylor + d * n;
+        for (size_t i = 0; i < n; i++) {
+            double sum = w[i] * s[g[i]];
+            for (size_t j = 1; j < in->depth; j++) sum = sum + w[j * n + i] * s[g[j * n + i]];
+            out[i] = sum;
+        }
+    }
+}
 
 typedef struct {
     Member *members;
@@ -206,8 +245,10 @@ Group *group_new(Member *members, int count, int threaded, double spin_us) {
     return g;
 }
 
-/* Starts a round: every member is set, stepped from `time` by `step` (s) and read. */
-void group_start(Group *g, double time, double step) {
+/* Starts a round: the inputs are computed (unless `inputs` is NULL), then every member is set,
+ * stepped from `time` by `step` (s) and read. */
+void group_start(Group *g, double time, double step, const Inputs *inputs) {
+    if (inputs) compute_inputs(inputs);
     g->time = time;
     g->step = step;
     atomic_store(&g->failed, g->count);
