@@ -404,11 +404,14 @@ class Statistics:
     - ``constants``: variables read once after the initialisation (e.g. parameters).
 
     A sample at t_k stands for the interval [t_k, t_k+1) (the last one for none), so
-    times and RMS cover the run's length ``duration`` (s). The samples are read by a `Gather`.
+    times and RMS cover the run's length ``duration`` (s). The samples are read by a `Gather`
+    into a block of ``block_rows`` rows, which is folded into the figures when it is full and
+    before any figure is read: a dozen numpy calls per block instead of per step, with the
+    figures a sample-by-sample update gives, to the bit (sums added in the order of the samples).
     """
 
     def __init__(self, variables: Sequence[str], flags: Mapping[str, Sequence[str]] | None = None,
-                 constants: Sequence[str] = ()) -> None:
+                 constants: Sequence[str] = (), block_rows: int = 100) -> None:
         flags = dict(flags or {})
         empty = [name for name, group in flags.items() if not group]
         if empty:
@@ -420,7 +423,9 @@ class Statistics:
         self._group_starts = np.cumsum([0] + [len(group) for group in flags.values()][:-1], dtype=np.intp)
         self._constant_names = tuple(constants)
         self.constants: dict[str, float] = {}
-        self.duration = 0.0
+        self._block_rows = max(2, block_rows)
+        self._filled = 0
+        self._duration = 0.0
 
     def simulation_started(self, run: RunInfo) -> None:
         n = len(self.variables)
@@ -429,59 +434,90 @@ class Statistics:
             if not kind.numeric:
                 raise ConfigurationError(f"statistics of '{reference}': it is {kind.value}, not a number")
         self._gather = Gather(run.system, self.variables)
-        self._row, self._previous = np.zeros(n), np.zeros(n)
+        self._block, self._times = np.zeros((self._block_rows, n)), np.zeros(self._block_rows)
+        self._filled = 0
+        self._carried = False
+        """Row 0 of the block is the last sample of the block before (already in the extremes)."""
         self._minimum, self._maximum = np.full(n, np.inf), np.full(n, -np.inf)
         self._time_of_minimum, self._time_of_maximum = np.zeros(n), np.zeros(n)
         self._peak, self._square = np.zeros(n), np.zeros(n)
-        self._scratch, self._beyond = np.zeros(n), np.zeros(n, dtype=bool)
         self._flag_time = np.zeros(len(self._groups))
-        self._flagged = np.zeros(len(self._flag_index), dtype=bool)
-        self._time: float | None = None
-        self.duration = 0.0
+        self._duration = 0.0
         values = np.zeros(len(self._constant_names))
         Gather(run.system, self._constant_names).read(values)
         self.constants = dict(zip(self._constant_names, values.tolist()))
 
     def step_completed(self, step: int, time: float) -> None:
-        # in place, a few numpy calls per step: each costs ~1 us on arrays this small
-        row, previous = self._previous, self._row  # swap: the last sample becomes the previous
-        self._row, self._previous = row, previous
-        self._gather.read(row)
-        scratch, beyond = self._scratch, self._beyond
-        if self._time is not None:
-            dt = time - self._time
-            self.duration += dt
-            np.multiply(previous, dt, out=scratch)
-            np.multiply(scratch, previous, out=scratch)
-            np.add(self._square, scratch, out=self._square)
+        filled = self._filled
+        self._gather.read(self._block[filled])
+        self._times[filled] = time
+        self._filled = filled + 1
+        if self._filled == self._block_rows:
+            self._fold()
+
+    def _fold(self) -> None:
+        """Fold the block's samples into the figures; its last sample stays as row 0."""
+        if not self._filled:
+            return
+        rows, times = self._block[:self._filled], self._times[:self._filled]
+        first = 1 if self._carried else 0
+        fresh, fresh_times = rows[first:], times[first:]
+        if len(fresh):
+            self._extreme(fresh, fresh_times, np.fmin, np.less, self._minimum, self._time_of_minimum)
+            self._extreme(fresh, fresh_times, np.fmax, np.greater, self._maximum, self._time_of_maximum)
+            np.fmax(self._peak, np.fmax.reduce(np.abs(fresh), axis=0), out=self._peak)
+        if len(rows) > 1:
+            dt = np.diff(times)
+            held = rows[:-1]  # each sample held over the interval it starts
+            self._duration = float(_running_sum(np.array(self._duration), dt))
+            self._square = _running_sum(self._square, held * dt[:, np.newaxis] * held)
             if self._groups:
-                np.greater(previous.take(self._flag_index), 0.5, out=self._flagged)
-                self._flag_time[np.logical_or.reduceat(self._flagged, self._group_starts)] += dt
-        self._time = time
-        np.less(row, self._minimum, out=beyond)  # False for NaN: NaN samples are skipped
-        np.copyto(self._minimum, row, where=beyond)
-        np.copyto(self._time_of_minimum, time, where=beyond)
-        np.greater(row, self._maximum, out=beyond)
-        np.copyto(self._maximum, row, where=beyond)
-        np.copyto(self._time_of_maximum, time, where=beyond)
-        np.fmax(self._peak, np.abs(row, out=scratch), out=self._peak)
+                flagged = np.logical_or.reduceat(held[:, self._flag_index] > 0.5, self._group_starts, axis=1)
+                self._flag_time = _running_sum(self._flag_time, np.where(flagged, dt[:, np.newaxis], 0.0))
+        self._block[0], self._times[0] = rows[-1], times[-1]
+        self._filled, self._carried = 1, True
+
+    @staticmethod
+    def _extreme(rows: np.ndarray, times: np.ndarray, reduce, beyond, extreme: np.ndarray,
+                 when: np.ndarray) -> None:
+        """Where a column of ``rows`` goes ``beyond`` ``extreme``, its first sample at the block's
+        extreme (NaN samples skipped, as a sample-by-sample comparison skips them) and its time."""
+        first = np.argmax(rows == reduce.reduce(rows, axis=0), axis=0)
+        candidate = rows[first, np.arange(rows.shape[1])]
+        better = beyond(candidate, extreme)
+        np.copyto(extreme, candidate, where=better)
+        np.copyto(when, times[first], where=better)
+
+    @property
+    def duration(self) -> float:
+        """The time (s) the samples so far cover."""
+        self._fold()
+        return self._duration
 
     def simulation_finished(self, time: float) -> None:
-        pass
+        self._fold()
 
     def simulation_aborted(self, time: float, reason: str) -> None:
-        pass
+        self._fold()
 
     def flag_times(self) -> dict[str, float]:
         """Per flag group the time (s) during which any of its variables was set."""
+        self._fold()
         return dict(zip(self._groups, self._flag_time.tolist()))
 
     def result(self) -> dict[str, SignalStatistics]:
         """Per variable its statistics so far (RMS 0 before any step)."""
-        rms = np.sqrt(self._square / self.duration) if self.duration > 0 else np.zeros_like(self._square)
+        duration = self.duration
+        rms = np.sqrt(self._square / duration) if duration > 0 else np.zeros_like(self._square)
         return {name: SignalStatistics(*(float(a[k]) for a in (self._minimum, self._time_of_minimum, self._maximum,
                                                                  self._time_of_maximum, self._peak, rms)))
                 for k, name in enumerate(self.variables)}
+
+
+def _running_sum(start: np.ndarray, terms: np.ndarray) -> np.ndarray:
+    """start + terms[0] + terms[1] + ..., added in that order (``np.add.accumulate``, never
+    pairwise: the sums a step-by-step update gives)."""
+    return np.add.accumulate(np.concatenate((start[np.newaxis], terms)), axis=0)[-1]
 
 
 class ProgressBar:

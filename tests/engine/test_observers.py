@@ -1,12 +1,15 @@
 """Recording: the block CSV formatter against Python's repr, partial results of a failing run
-in blocks, and Parquet output against the in-memory table of the same run."""
+in blocks, and Parquet output against the in-memory table of the same run; the statistics
+folded block by block against a sample-by-sample reference, to the bit."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from cosim.engine import ComponentError, Connection, CsvWriter, Execution, Jacobi, ParquetWriter, Recorder, System, Table
+from cosim.engine import (ComponentError, Connection, CsvWriter, Execution, Jacobi, ParquetWriter, PythonComponent,
+                          Recorder, Statistics, System, Table, Variable)
 from cosim.engine.observers import ENDED_EARLY_KEY, csv_rows
+from cosim.engine.variables import Causality
 
 from .engine_models import FailsAt, Integrator, Source
 
@@ -67,3 +70,97 @@ def test_parquet_holds_the_recorded_doubles_and_the_early_end(tmp_path):
     failed = pq.ParquetFile(tmp_path / "failed.parquet")
     assert failed.metadata.num_rows == 101
     assert failed.metadata.metadata[ENDED_EARLY_KEY].startswith(b"t=0.1 s: ComponentError")
+
+
+class Awkward(PythonComponent):
+    """Outputs that make extremes and sums delicate, from the step count k: ``tie`` repeats its
+    values (ties of the extremes), ``gappy`` is NaN every 7th step and a signed zero or a value
+    near 1e-17 otherwise (its minimum: the first -0.0), ``wide`` spans 40 orders of magnitude (order-dependent sums), ``flag``
+    is set two steps in five."""
+
+    VARIABLES = tuple(Variable(name, Causality.OUTPUT) for name in ("tie", "gappy", "wide", "flag"))
+
+    def setup(self, start_time, stop_time):
+        super().setup(start_time, stop_time)
+        self._k = 0
+        self._write()
+
+    def step(self, time, step_size):
+        self._k += 1
+        self._write()
+
+    def _write(self):
+        k = self._k
+        gappy = np.nan if k % 7 == 3 else 1e-17 * abs(np.sin(k)) if k % 5 == 1 else -0.0 if k % 3 == 0 else 0.0
+        self.values[:] = (round(np.sin(0.37 * k), 1), gappy, np.cos(k) * 10.0 ** (k % 40 - 20), float(k % 5 < 2))
+
+
+class Peek:
+    """Observer asking ``statistics`` for its figures every 29 steps (a fold in mid-block)."""
+
+    def __init__(self, statistics):
+        self.statistics = statistics
+
+    def simulation_started(self, run):
+        pass
+
+    def step_completed(self, step, time):
+        if step % 29 == 5:
+            self.statistics.result()
+
+    def simulation_finished(self, time):
+        pass
+
+    def simulation_aborted(self, time, reason):
+        pass
+
+
+def sample_by_sample(times, rows):
+    """The statistics by their definitions, one sample after the other in plain floats:
+    per column (minimum, its time, maximum, its time, peak |x|, sum of x^2 dt), the duration."""
+    out = []
+    for column in rows.T.tolist():
+        low, t_low, high, t_high, peak, square = np.inf, 0.0, -np.inf, 0.0, 0.0, 0.0
+        for k, (t, x) in enumerate(zip(times, column)):
+            if x < low:
+                low, t_low = x, t
+            if x > high:
+                high, t_high = x, t
+            if abs(x) > peak:
+                peak = abs(x)
+            if k + 1 < len(times):
+                square += x * (times[k + 1] - t) * x
+        out.append((low, t_low, high, t_high, peak, square))
+    duration = 0.0
+    for a, b in zip(times, times[1:]):
+        duration += b - a
+    return out, duration
+
+
+def test_statistics_fold_blocks_to_the_bits_of_a_sample_by_sample_update():
+    names = [f"w.{v}" for v in ("tie", "gappy", "wide", "flag")]
+    table = Table()
+    folded = {rows: Statistics(names, flags={"set": ["w.flag"], "any": ["w.flag", "w.tie"]}, block_rows=rows)
+              for rows in (2, 3, 100, 5000)}
+    Execution(System([Awkward("w")], []), Jacobi(), 1e-3, 0.0, 1.0,
+              observers=[Recorder(names, sinks=[table]), *folded.values(), Peek(folded[3])]).run()
+    times, rows = table.times.tolist(), table.values
+    expected, duration = sample_by_sample(times, rows)
+    held = rows[:-1]
+    dt = np.diff(times)
+    for statistics in folded.values():
+        assert statistics.duration == duration
+        for (name, got), (low, t_low, high, t_high, peak, square) in zip(statistics.result().items(), expected):
+            assert (got.minimum, got.time_of_minimum, got.maximum, got.time_of_maximum, got.peak) == (
+                low, t_low, high, t_high, peak), name
+            assert np.copysign(1.0, got.minimum) == np.copysign(1.0, low), name  # the first of 0.0 and -0.0
+            assert np.array_equal(got.rms, np.sqrt(square / duration), equal_nan=True), name
+        flag_time = {"set": 0.0, "any": 0.0}
+        for k in range(len(dt)):
+            if held[k, 3] > 0.5:
+                flag_time["set"] += dt[k]
+            if held[k, 3] > 0.5 or held[k, 0] > 0.5:
+                flag_time["any"] += dt[k]
+        assert statistics.flag_times() == flag_time
+    assert np.isnan(rows[:, 1]).any() and (rows[:, 0] == rows[:, 0].max()).sum() > 1  # NaNs, ties
+    assert np.signbit(folded[3].result()["w.gappy"].minimum)
