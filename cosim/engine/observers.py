@@ -216,17 +216,19 @@ def csv_rows(rows: np.ndarray) -> bytes:
     for every finite value except 1e-9 <= |x| < 1e-4 (``0.00001`` for 1e-05, ``1e-7`` for
     1e-07) and writes inf/nan as ``null``: those values go through orjson as NaN and their
     ``repr`` replaces the ``null`` (tests/engine/test_observers.py checks the whole range
-    against ``repr``). pyarrow's CSV writer prints shortest doubles too, but in another layout
-    (``1`` for 1.0) and 5x slower than orjson."""
+    against ``repr``), found by its ``n``, the only one of the text (one numpy comparison of
+    the bytes: a third of the time of ``bytes.split(b"null")``). pyarrow's CSV writer prints
+    shortest doubles too, but in another layout (``1`` for 1.0) and 5x slower than orjson."""
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     magnitude = np.abs(rows)
     other = (magnitude < 1e-4) & (magnitude >= 1e-9) | ~np.isfinite(rows)
     marked = np.where(other, np.nan, rows)
     text = b"\n".join([orjson.dumps(row, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1] for row in marked])
     if other.any():
-        pieces = text.split(b"null")
-        merged = [b""] * (2 * len(pieces) - 1)
-        merged[0::2] = pieces
+        at = np.flatnonzero(np.frombuffer(text, np.uint8) == ord("n")).tolist()
+        view = memoryview(text)
+        merged = [b""] * (2 * len(at) + 1)
+        merged[0::2] = [view[start:end] for start, end in zip([0, *(a + len(b"null") for a in at)], [*at, len(text)])]
         merged[1::2] = "\0".join(map(repr, rows[other].tolist())).encode().split(b"\0")
         text = b"".join(merged)
     return text + b"\n"
