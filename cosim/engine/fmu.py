@@ -271,11 +271,18 @@ def _load(slave_class: type, folder: str, options: dict):
         os.chdir(cwd)
 
 
+_NOT_RUN = ("sources/", "documentation/")
+"""Folders of an FMU that nothing of a run reads (the binaries find their resources through
+the resource location): left in the archive, which makes extracting and removing the
+walking system's two FMUs 2 files each instead of 13."""
+
+
 def _extract(path: Path) -> str:
-    """A new temporary folder with the FMU's files (removed again if extraction fails)."""
+    """A new temporary folder with the FMU's files but its sources and documentation (removed
+    again if extraction fails)."""
     folder = tempfile.mkdtemp(prefix=f"cosim-{path.stem}-")
     try:
-        fmpy.extract(str(path), unzipdir=folder)
+        fmpy.extract(str(path), unzipdir=folder, include=lambda name: not name.startswith(_NOT_RUN))
     except BaseException:
         shutil.rmtree(folder, ignore_errors=True)
         raise
