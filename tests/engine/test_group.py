@@ -26,13 +26,14 @@ PATHS = {"python": Jacobi(native=False), "native": Jacobi(one_thread=True), "par
 
 class Motion(PythonComponent):
     """Per muscle m: motor reference and joint motion as sinusoids of time; from
-    ``fail_time`` (s) on, x_ref_0 is NaN."""
+    ``fail_time`` (s) on, the outputs ``failing`` are NaN."""
 
-    def __init__(self, name, fail_time=math.inf):
+    def __init__(self, name, fail_time=math.inf, failing=("x_ref_0",)):
         kinds = ("x_ref", "v_ref", "x_joint", "v_joint")
         super().__init__(name, variables=tuple(
             Variable(f"{kind}_{m}", Causality.OUTPUT) for m in range(MUSCLES) for kind in kinds))
         self._fail_time = fail_time
+        self._failing = [self.index(name) for name in failing]
 
     def step(self, time, step_size):
         t = time + step_size
@@ -41,14 +42,15 @@ class Motion(PythonComponent):
             x, v = 0.01 * math.sin(phase), 0.02 * math.pi * math.cos(phase)
             self.values[4 * m: 4 * m + 4] = (x + 0.005, v, x - 0.08, v)
         if t > self._fail_time:
-            self.values[0] = math.nan
+            self.values[self._failing] = math.nan
 
 
-def walking(fmu_dir, fail_time=math.inf, lag=False, drive=None, extra=()):
+def walking(fmu_dir, fail_time=math.inf, lag=False, drive=None, extra=(), failing=("x_ref_0",)):
     """Motion -> MotorDrive <-> Muscle per muscle; with ``lag``, drive_0.x reaches muscle_0
     through a Python first-order lag that uses the input's first derivative; ``drive``: the
-    MotorDrive FMU (default: the built one); ``extra``: further connections."""
-    components = [Motion("motion", fail_time)]
+    MotorDrive FMU (default: the built one); ``extra``: further connections; ``failing``: the
+    motion's outputs that turn NaN at ``fail_time``."""
+    components = [Motion("motion", fail_time, failing)]
     connections = []
     for m in range(MUSCLES):
         components += [FmuComponent(drive or fmu_dir / "MotorDrive.fmu", f"drive_{m}"),
@@ -129,6 +131,19 @@ def test_a_failing_fmu_raises_the_same_error_through_the_native_group(fmu_dir):
         error = errors[path]
         assert (error.component, error.function, error.time, error.log, str(error)) == (
             python.component, python.function, python.time, python.log, str(python))
+
+
+def test_of_two_failing_fmus_the_first_in_order_is_reported(fmu_dir):
+    """muscle_0 (the group's second member) and drive_1 (its third, claimed before it: the
+    drives cost more) fail in the same step; a sequential pass fails at muscle_0."""
+    errors = {path: run(fmu_dir, algorithm, fail_time=0.0505, failing=("x_joint_0", "x_ref_1"))[1]
+              for path, algorithm in PATHS.items()}
+    python = errors["python"]
+    assert python.component == "muscle_0" and python.time == pytest.approx(0.051)
+    for path in ("native", "parallel"):
+        error = errors[path]
+        assert (error.component, error.function, error.time, str(error)) == (
+            python.component, python.function, python.time, str(python))
 
 
 def test_a_do_step_at_a_wrong_time_fails_alike(fmu_dir):

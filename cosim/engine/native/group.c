@@ -2,12 +2,15 @@
  * outputs of many FMI 2.0 / 3.0 Co-Simulation instances (see cosim/engine/group.py, which
  * compiles and loads it).
  *
- * Members are claimed in order from an atomic counter, by the caller and, if the group has
- * one, by a persistent worker thread, so the two share the members of a round (a worker
- * that wakes late finds them taken; a round never waits for it to wake). After a
- * failure no further member is claimed; every member before the failing one has been
- * claimed, so the lowest failing member is the one a sequential pass would fail at.
- * An instance is only ever called by one thread at a time (between group_start and
+ * Members are claimed from an atomic counter, by the caller and, if the group has one, by a
+ * persistent worker thread, so the two share the members of a round (a worker that wakes
+ * late finds them taken; a round never waits for it to wake). With a worker they are claimed
+ * costliest first: every SAMPLE_ROUNDS-th round times each member's calls, and the claim order is
+ * sorted by those times (smoothed), so the round ends on cheap members and neither thread
+ * waits long for the other's last one. After a failure the members after the lowest failing
+ * one are skipped and those before it still step, so the lowest failing member is the one a
+ * sequential pass would fail at. The order never changes what a member computes. An
+ * instance is only ever called by one thread at a time (between group_start and
  * group_finish the caller must not call the members).
  *
  * Waiting (the worker for a round, the caller for the worker) spins for up to `spin_us`
@@ -27,6 +30,7 @@
 
 enum { CALL_SET = 1, CALL_DO_STEP = 2, CALL_GET = 3, CALL_TERMINATE = 4, CALL_SET_DERIVATIVES = 5 };
 enum { WARNING = 1 };
+enum { SAMPLE_ROUNDS = 16 };  /* every this many rounds, the members' calls are timed */
 
 typedef int (*Set2)(void *, const unsigned int *, size_t, const double *);
 typedef int (*Get2)(void *, const unsigned int *, size_t, double *);
@@ -94,8 +98,12 @@ typedef struct {
     Member *members;
     int count;
     double time, step;
-    atomic_int next;          /* next member to claim */
+    atomic_int next;          /* next position of `order` to claim */
     atomic_int failed;        /* lowest failing member, count if none */
+    int *order;               /* the members in claim order, costliest first */
+    double *cost;             /* per member: the smoothed time of its calls (ns) */
+    unsigned rounds;          /* rounds started (the caller's count) */
+    int sampling;             /* this round times the members */
     int threaded;
     long spin_ns;
     atomic_uint round;        /* started rounds */
@@ -150,22 +158,35 @@ static int step_member(Member *m, double t, double h) {
     return 0;
 }
 
-static void run_members(Group *g) {
-    for (;;) {
-        int i = atomic_fetch_add(&g->next, 1);
-        if (i >= g->count) return;
-        if (step_member(&g->members[i], g->time, g->step)) {
-            int lowest = atomic_load(&g->failed);
-            while (i < lowest && !atomic_compare_exchange_weak(&g->failed, &lowest, i)) {}
-            atomic_store(&g->next, g->count);
-        }
-    }
-}
-
 static long now_ns(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return ts.tv_sec * 1000000000L + ts.tv_nsec;
+}
+
+static void run_members(Group *g) {
+    for (;;) {
+        int k = atomic_fetch_add(&g->next, 1);
+        if (k >= g->count) return;
+        int i = g->order[k];
+        if (i > atomic_load(&g->failed)) continue;  /* a sequential pass would not reach it */
+        long started = g->sampling ? now_ns() : 0;
+        if (step_member(&g->members[i], g->time, g->step)) {
+            int lowest = atomic_load(&g->failed);
+            while (i < lowest && !atomic_compare_exchange_weak(&g->failed, &lowest, i)) {}
+        }
+        if (g->sampling) g->cost[i] += 0.25 * ((double)(now_ns() - started) - g->cost[i]);
+    }
+}
+
+/* After a timed round (no member claimed any more): the claim order by cost, costliest first
+ * (insertion sort, stable: equal costs keep their order). */
+static void sort_by_cost(Group *g) {
+    for (int k = 1; k < g->count; k++) {
+        int i = g->order[k], j = k;
+        for (; j > 0 && g->cost[g->order[j - 1]] < g->cost[i]; j--) g->order[j] = g->order[j - 1];
+        g->order[j] = i;
+    }
 }
 
 static void relax(void) {
@@ -224,6 +245,15 @@ static void *work(void *arg) {
 Group *group_new(Member *members, int count, int threaded, double spin_us) {
     Group *g = calloc(1, sizeof *g);
     if (!g) return NULL;
+    g->order = malloc(sizeof(int) * (count ? count : 1));
+    g->cost = calloc(count ? count : 1, sizeof(double));
+    if (!g->order || !g->cost) {
+        free(g->order);
+        free(g->cost);
+        free(g);
+        return NULL;
+    }
+    for (int i = 0; i < count; i++) g->order[i] = i;
     g->members = members;
     g->count = count;
     g->threaded = threaded;
@@ -251,6 +281,7 @@ void group_start(Group *g, double time, double step, const Inputs *inputs) {
     if (inputs) compute_inputs(inputs);
     g->time = time;
     g->step = step;
+    g->sampling = g->threaded && g->rounds++ % SAMPLE_ROUNDS == 0;
     atomic_store(&g->failed, g->count);
     atomic_store(&g->next, 0);
     if (g->threaded) {
@@ -266,6 +297,7 @@ void group_start(Group *g, double time, double step, const Inputs *inputs) {
 int group_finish(Group *g) {
     run_members(g);
     while (g->threaded && atomic_load(&g->busy)) wait_change(g, &g->busy, 1);
+    if (g->sampling) sort_by_cost(g);
     int failed = atomic_load(&g->failed);
     return failed < g->count ? failed : -1;
 }
@@ -282,6 +314,8 @@ void group_free(Group *g) {
     }
     pthread_cond_destroy(&g->changed);
     pthread_mutex_destroy(&g->lock);
+    free(g->order);
+    free(g->cost);
     free(g);
 }
 
