@@ -1,10 +1,11 @@
 """Benchmark: the run-health overhead of `cosim run` on the walking system (36 FMUs).
 
 - set-up: `health.watches` (which variables each check watches), median of 20 calls, ms;
-- per step, at step 50 of a run (200 calls at a time, median of 31 rounds, us): the recorder
-  of the scenario's outputs with the health statistics, as `cosim run` observes a run, and
-  the statistics alone; the two FMU reads they make (a `Gather` each) against one `Gather`
-  of the union of their variables (what sharing one read would cost), timed alternately.
+- per step, at step 50 of a run (200 calls at a time, each told a step of its own, median of
+  31 rounds, us): the recorder of the scenario's outputs with the health statistics, as
+  `cosim run` observes a run (one read of the run's `Sampler` for both), and the statistics
+  alone; the FMU reads of a `Gather` per observer against the one `Gather` of the union of
+  their variables that the sampler makes, timed alternately.
 
 Run by hand: `python benchmarks/bench_health.py`; for a before/after, run it again with
 PYTHONPATH set to a checkout of the older commit (and COSIM_FMU_DIR to built FMUs).
@@ -13,6 +14,7 @@ PYTHONPATH set to a checkout of the older commit (and COSIM_FMU_DIR to built FMU
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import statistics
 import time
@@ -58,9 +60,14 @@ def step_times(scenario, built, calls: int = 200, rounds: int = 31) -> dict[str,
     from cosim.scenario.systems import engine_algorithm
 
     recorder, statistics_ = Recorder(built.outputs, [NullSink()]), health.observer(health.watches(built.system))
-    configurations = {"recorder + health statistics, as run": lambda: (recorder.step_completed(50, 0.05),
-                                                                       statistics_.step_completed(50, 0.05)),
-                      "health statistics alone": lambda: statistics_.step_completed(50, 0.05)}
+    steps = itertools.count(51)  # a new step for every call: the sampler reads again
+
+    def both(step: int) -> None:
+        recorder.step_completed(step, 0.05)
+        statistics_.step_completed(step, 0.05)
+
+    configurations = {"recorder + health statistics, as run": lambda: both(next(steps)),
+                      "health statistics alone": lambda: statistics_.step_completed(next(steps), 0.05)}
     measured = {}
 
     def add_reads() -> None:
@@ -72,7 +79,7 @@ def step_times(scenario, built, calls: int = 200, rounds: int = 31) -> dict[str,
         union = list(dict.fromkeys(recorded + list(statistics_.variables)))
         shared, shared_buffer = Gather(built.system, union), np.zeros(len(union))
         configurations["reads: a Gather each"] = lambda: [g.read(out) for g, out in zip(own, buffers)]
-        configurations["read: one Gather of both"] = lambda: shared.read(shared_buffer)
+        configurations["read: one Gather of both (the sampler's)"] = lambda: shared.read(shared_buffer)
 
     class Probe:
         def simulation_started(self, run_info) -> None:

@@ -29,7 +29,7 @@ from .algorithm import Adaptive, Algorithm, CouplingStatistics
 from .coupling import coupling
 from .errors import ConfigurationError, TerminationRequested
 from .events import Event, EventSchedule
-from .observers import Observer, RunInfo
+from .observers import Observer, RunInfo, Sampler
 from .system import System
 from .timebase import TimeBase
 
@@ -121,7 +121,7 @@ class Execution:
             self.coupling.initialize()
             for component in components:
                 component.exit_initialization()
-            run = RunInfo(self.system, time_base.start, time_base.tick, time_base.count)
+            run = RunInfo(self.system, time_base.start, time_base.tick, time_base.count, Sampler(self.system))
             for observer in self._observers:
                 observer.simulation_started(run)
                 notified += (observer,)

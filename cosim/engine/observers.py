@@ -2,8 +2,9 @@
 
 ``Recorder`` samples chosen variables every n completed steps and hands rows in blocks to sinks
 (``CsvWriter``, ``ParquetWriter``, ``Table``); ``Statistics`` accumulates extremes, RMS and
-time with flags set without keeping samples; both read through a ``Gather``; ``ProgressBar``
-shows progress. Recorded rows are float64, or objects (floats, ``str``, ``bytes``) when a
+time with flags set without keeping samples; both take their values from the run's
+``Sampler``, which reads every variable its observers ask for once per step (a ``Gather``);
+``ProgressBar`` shows progress. Recorded rows are float64, or objects (floats, ``str``, ``bytes``) when a
 STRING or BINARY variable is recorded (read through ``resolve_objects``, not the gather).
 """
 
@@ -37,6 +38,8 @@ class RunInfo:
     start_time: float
     step_size: float
     step_count: int
+    sampler: Sampler
+    """Where observers read the system's variables after a step (one read for all of them)."""
 
 
 class Observer(Protocol):
@@ -123,13 +126,45 @@ class Gather:
         self._gathered.take(self._order, out=out)
 
 
+class Sampler:
+    """The numeric variables the observers of a run ask for (`columns`), read after a step by
+    one `Gather` the first time an observer asks for values of that step (`read`): the
+    recorder and the health statistics of a run share one native read of the FMUs per step."""
+
+    def __init__(self, system: System) -> None:
+        self._system = system
+        self._position: dict[str, int] = {}
+        self._gather: Gather | None = None
+        self._values = np.zeros(0)
+        self._step: int | None = None
+
+    def columns(self, variables: Sequence[str]) -> np.ndarray:
+        """Where ``variables`` ("component.variable") lie among the sampled values (for `read`)."""
+        for reference in variables:
+            if reference not in self._position:
+                self._position[reference] = len(self._position)
+                self._gather = None  # made again, with every variable, at the next read
+        return np.array([self._position[reference] for reference in variables], dtype=np.intp)
+
+    def read(self, step: int, columns: np.ndarray, out: np.ndarray) -> None:
+        """The values of ``columns`` after the completed ``step`` (the observers' ``step``)
+        into ``out``."""
+        if step != self._step or self._gather is None:
+            if self._gather is None:
+                self._gather = Gather(self._system, list(self._position))
+                self._values = np.zeros(len(self._position))
+            self._gather.read(self._values)
+            self._step = step
+        self._values.take(columns, out=out)
+
+
 class Recorder:
     """Samples ``variables`` ("component.variable") after every ``every``-th completed step.
 
     Steps are counted as they are notified, so a variable-step run records every
     ``every``-th accepted step. The initial values and the final step are always recorded.
     Rows are buffered and handed to the sinks ``block_rows`` at a time (and whatever is
-    buffered when the run finishes or ends early); each row is read by a `Gather`.
+    buffered when the run finishes or ends early); each row is read from the run's `Sampler`.
     """
 
     def __init__(self, variables: Sequence[str], sinks: Sequence[Sink], every: int = 1,
@@ -144,7 +179,6 @@ class Recorder:
         self._every = every
         self._block = np.zeros((max(1, block_rows), len(self.columns)))
         self._filled = 0
-        self._gather: Gather | None = None
         self._last_step = 0
         self._count = 0
 
@@ -165,7 +199,7 @@ class Recorder:
                 component, variable = run.system.variable(reference)
                 self._objects.append((column, component, component.resolve_objects([variable.name])))
         self._block = np.zeros(self._block.shape, dtype=object if self._objects else np.float64)
-        self._gather = Gather(run.system, numeric)
+        self._sampler, self._sampled = run.sampler, run.sampler.columns(numeric)
         self._last_step = run.step_count
         self._count = 0
         self._filled = 0
@@ -180,12 +214,12 @@ class Recorder:
         row = self._block[self._filled]
         row[0] = time
         if self._objects:
-            self._gather.read(self._numbers)
+            self._sampler.read(step, self._sampled, self._numbers)
             row[self._number_columns] = self._numbers
             for column, component, handle in self._objects:
                 row[column] = component.get_objects(handle)[0]
         else:
-            self._gather.read(row[1:])
+            self._sampler.read(step, self._sampled, row[1:])
         self._filled += 1
         if self._filled == len(self._block):
             self._hand_over()
@@ -406,8 +440,8 @@ class Statistics:
     - ``constants``: variables read once after the initialisation (e.g. parameters).
 
     A sample at t_k stands for the interval [t_k, t_k+1) (the last one for none), so
-    times and RMS cover the run's length ``duration`` (s). The samples are read by a `Gather`
-    into a block of ``block_rows`` rows, which is folded into the figures when it is full and
+    times and RMS cover the run's length ``duration`` (s). The samples are read from the
+    run's `Sampler` into a block of ``block_rows`` rows, which is folded into the figures when it is full and
     before any figure is read: a dozen numpy calls per block instead of per step, with the
     figures a sample-by-sample update gives, to the bit (sums added in the order of the samples).
     """
@@ -435,7 +469,7 @@ class Statistics:
             kind = run.system.variable(reference)[1].type
             if not kind.numeric:
                 raise ConfigurationError(f"statistics of '{reference}': it is {kind.value}, not a number")
-        self._gather = Gather(run.system, self.variables)
+        self._sampler, self._sampled = run.sampler, run.sampler.columns(self.variables)
         self._block, self._times = np.zeros((self._block_rows, n)), np.zeros(self._block_rows)
         self._filled = 0
         self._carried = False
@@ -451,7 +485,7 @@ class Statistics:
 
     def step_completed(self, step: int, time: float) -> None:
         filled = self._filled
-        self._gather.read(self._block[filled])
+        self._sampler.read(step, self._sampled, self._block[filled])
         self._times[filled] = time
         self._filled = filled + 1
         if self._filled == self._block_rows:

@@ -1,6 +1,7 @@
 """Recording: the block CSV formatter against Python's repr, partial results of a failing run
 in blocks, and Parquet output against the in-memory table of the same run; the statistics
-folded block by block against a sample-by-sample reference, to the bit."""
+folded block by block against a sample-by-sample reference, to the bit; the run's sampler
+reading once per step for every observer."""
 
 import numpy as np
 import pandas as pd
@@ -8,7 +9,7 @@ import pytest
 
 from cosim.engine import (ComponentError, Connection, CsvWriter, Execution, Jacobi, ParquetWriter, PythonComponent,
                           Recorder, Statistics, System, Table, Variable)
-from cosim.engine.observers import ENDED_EARLY_KEY, csv_rows
+from cosim.engine.observers import ENDED_EARLY_KEY, Sampler, csv_rows
 from cosim.engine.variables import Causality
 
 from .engine_models import FailsAt, Integrator, Source
@@ -164,3 +165,20 @@ def test_statistics_fold_blocks_to_the_bits_of_a_sample_by_sample_update():
         assert statistics.flag_times() == flag_time
     assert np.isnan(rows[:, 1]).any() and (rows[:, 0] == rows[:, 0].max()).sum() > 1  # NaNs, ties
     assert np.signbit(folded[3].result()["w.gappy"].minimum)
+
+
+def test_the_sampler_reads_once_per_step_for_every_observer():
+    """Two observers' columns of one sampler: each gets its variables' values; a second read
+    of the same step gives the values read at the first (the step's samples), a new step
+    reads again."""
+    source, integrator = Source("s", {"slope": 2.0}), Integrator("i", {"y": 5.0})
+    sampler = Sampler(System([source, integrator], [Connection("s.y", "i.u")]))
+    first, second = sampler.columns(["i.y", "s.y"]), sampler.columns(["s.y"])
+    source.values[source.index("y")] = 3.0
+    both, one = np.zeros(2), np.zeros(1)
+    sampler.read(0, first, both)
+    source.values[source.index("y")] = 4.0  # within step 0: not read again
+    sampler.read(0, second, one)
+    assert both.tolist() == [5.0, 3.0] and one.tolist() == [3.0]
+    sampler.read(1, second, one)
+    assert one.tolist() == [4.0]
