@@ -97,12 +97,13 @@ class Exchange:
         self._flat_samples = self.samples.reshape(-1)
         self.signals = self.samples[0]
         """The latest exchanged outputs, one per connected output (a live view)."""
-        self._ticks = [0] * (order + 2)
-        """Time of each sample row in ticks of the time base (row 0: the step's end)."""
+        self._gaps = (0,) * order
+        """The ticks of the last m steps, the latest first (0 before the first step): the gaps
+        between the past samples of the next step's pattern."""
         self.pattern: tuple[int, ...] = ()
         """(start-up index, step ticks, gaps between past samples) of the current step."""
         self._saved_samples = np.zeros_like(self.samples)
-        self._saved_ticks = [0] * (order + 2)
+        self._saved_gaps = self._gaps
         self._plans: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
         """Per step pattern: ``_plan_all``."""
         self.build_ports()
@@ -142,15 +143,8 @@ class Exchange:
             samples = self.samples
             for row in range(m + 1, 0, -1):
                 np.copyto(samples[row], samples[row - 1])
-        t = self._ticks
-        for row in range(m + 1, 0, -1):
-            t[row] = t[row - 1]
-        t[0] = t[1] + ticks
-        startup = step_index if step_index < m else m
-        if m == 1:
-            self.pattern = (startup, ticks, t[1] - t[2])
-        else:
-            self.pattern = (startup, ticks, t[1] - t[2], t[2] - t[3])
+        self.pattern = (step_index if step_index < m else m, ticks, *self._gaps)
+        self._gaps = (ticks, *self._gaps[:-1])
 
     def settle(self) -> None:
         """After initialisation: the past samples all equal the initial values."""
@@ -159,12 +153,12 @@ class Exchange:
     def save_history(self) -> None:
         """Remember the exchanged samples and their times (for ``restore_history``)."""
         np.copyto(self._saved_samples, self.samples)
-        self._saved_ticks[:] = self._ticks
+        self._saved_gaps = self._gaps
 
     def restore_history(self) -> None:
         """Go back to the samples of the last ``save_history`` (after restoring states)."""
         np.copyto(self.samples, self._saved_samples)
-        self._ticks[:] = self._saved_ticks
+        self._gaps = self._saved_gaps
 
     # -- inputs -----------------------------------------------------------------------------
 
