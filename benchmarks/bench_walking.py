@@ -5,12 +5,13 @@ Prints, side by side in one run, wall time, real-time factor (simulated s per wa
 and time per communication step for the engine's three ways of stepping the FMUs: the
 native group shared with a worker thread (the default), the native group on one thread, and
 every FMU called from Python. Then where the time goes on one thread, where the parts add up
-to the wall time: the FMUs (the native group's calls: set, doStep and get of all 36 FMUs, in
-C), the Python leg component (dynamics and controller), and the master (input gather, events,
-bookkeeping). The parts are clocked by wrapping those calls for one extra run. Last, the
-walk as `cosim run` records it (the scenario's default outputs, 233 columns every step, to a
-CSV and to Parquet) next to the walk without recording, wall and CPU time. Run by hand:
-`python benchmarks/bench_walking.py`.
+to the wall time: the FMUs (the native group's calls: the inputs, set, doStep and get of all
+36 FMUs, in C), the Python leg component (dynamics and controller), the master (events,
+bookkeeping, the Python side of the calls) and the set-up and end of the run. The parts are
+clocked by wrapping those calls for one extra run. Last, the walk recording the scenario's
+default outputs (212 of them, every step) to a CSV and to Parquet, and with every observer
+`cosim run` has (the CSV and the run-health statistics), next to the walk without recording,
+wall and CPU time. Run by hand: `python benchmarks/bench_walking.py`.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from pathlib import Path
 
 from cosim.engine import CsvWriter, Execution, FmuComponent, ParquetWriter, Recorder
 from cosim.engine.group import Group
+from cosim.scenario import health
 from cosim.scenario.loader import load_built
 from cosim.scenario.system import algorithm
 
@@ -35,10 +37,10 @@ MODES = {"native, worker thread": dict(native=True, one_thread=False),
 
 def execution(scenario_file: Path, native: bool = True, one_thread: bool = False,
               observers: tuple = (), recording=None) -> tuple[Execution, object]:
-    """The run; ``recording(outputs)``: an observer recording the scenario's outputs, or None."""
+    """The run; ``recording(built)``: the observers recording the built scenario, or None."""
     scenario, built, _ = load_built(scenario_file)
     if recording is not None:
-        observers = (*observers, recording(built.outputs))
+        observers = (*observers, *recording(built))
     sim = scenario.simulation
     coupling = dataclasses.replace(algorithm(scenario), native=native, one_thread=one_thread)
     return Execution(built.system, coupling, sim.step, sim.start_time, sim.stop_time, events=built.events,
@@ -46,17 +48,18 @@ def execution(scenario_file: Path, native: bool = True, one_thread: bool = False
 
 
 class Stopwatch:
-    """Observer noting when stepping starts and ends (the rest of a run is set-up and
-    tear-down: extracting, loading, instantiating and freeing the FMUs)."""
+    """Observer noting when stepping starts and when the last step ended (the rest of a run is
+    set-up and tear-down: extracting, loading, instantiating, initialising and freeing the
+    FMUs, removing their extraction)."""
 
     def simulation_started(self, run) -> None:
         self.started = time.perf_counter()
 
     def step_completed(self, tick: int, time_: float) -> None:
-        pass
+        self.finished = time.perf_counter()
 
     def simulation_finished(self, end_time: float) -> None:
-        self.finished = time.perf_counter()
+        pass
 
     def simulation_aborted(self, time_: float, reason: str) -> None:
         pass
@@ -89,8 +92,9 @@ def clocked(owner, name: str, spent: dict, key: str) -> None:
 
 
 def breakdown(scenario_file: Path) -> dict[str, float]:
-    """Seconds in the FMUs' native group, in the leg's do_step, and in all (one thread)."""
-    ex, _ = execution(scenario_file, native=True, one_thread=True)
+    """Seconds in the FMUs' native group, in the leg's do_step, stepping and in all (one thread)."""
+    watch = Stopwatch()
+    ex, _ = execution(scenario_file, native=True, one_thread=True, observers=(watch,))
     spent = {"fmu": 0.0, "leg": 0.0}
     for component in ex.system.components:
         if not isinstance(component, FmuComponent):
@@ -102,6 +106,7 @@ def breakdown(scenario_file: Path) -> dict[str, float]:
         start = time.perf_counter()
         ex.run()
         spent["all"] = time.perf_counter() - start
+        spent["stepping"] = watch.finished - watch.started
     finally:
         Group.start, Group.finish = originals
     return spent
@@ -128,11 +133,12 @@ def main() -> None:
           "   target >= 10 with the default, the worker thread)")
     parts = breakdown(args.scenario)
     total = parts["all"]
-    master = total - parts["fmu"] - parts["leg"]
+    master = parts["stepping"] - parts["fmu"] - parts["leg"]
     print(f"  where the time goes on one thread (one clocked run, {total:.3f} s):")
-    for name, seconds in ((f"FMUs: set, doStep, get ({n_fmus} FMUs, C)", parts["fmu"]),
+    for name, seconds in ((f"FMUs: inputs, set, doStep, get ({n_fmus} FMUs, C)", parts["fmu"]),
                           ("leg component (dynamics + controller)", parts["leg"]),
-                          ("master (gather, events, bookkeeping)", master)):
+                          ("master (events, bookkeeping, Python calls)", master),
+                          ("set-up and end (spread over the steps)", total - parts["stepping"])):
         print(f"    {name:<44} {seconds / steps * 1e6:8.1f} us/step  {100 * seconds / total:5.1f} %")
     recording(args.scenario, args.repeat)
 
@@ -140,17 +146,24 @@ def main() -> None:
 def recording(scenario_file: Path, repeat: int) -> None:
     """The default stepping without recording, and recording the default outputs every step."""
     folder = Path(tempfile.mkdtemp(prefix="bench-walking-"))
+
+    def csv(built) -> tuple:
+        return (Recorder(built.outputs, [CsvWriter(folder / "walk.csv")]),)
+
     variants = {"no recording": None,
-                "default outputs -> CSV": lambda outputs: Recorder(outputs, [CsvWriter(folder / "walk.csv")]),
-                "default outputs -> Parquet": lambda outputs: Recorder(outputs, [ParquetWriter(folder / "walk.parquet")])}
+                "default outputs -> CSV": csv,
+                "default outputs -> Parquet": lambda built: (
+                    Recorder(built.outputs, [ParquetWriter(folder / "walk.parquet")]),),
+                "CSV + health (cosim run)": lambda built: (
+                    *csv(built), health.observer(health.watches(built.system)))}
     mode = MODES["native, worker thread"]
-    print("  recording (native, worker thread; cosim run = default outputs -> CSV):")
+    print("  recording (native, worker thread; cosim run: the CSV and the run-health statistics):")
     print(f"    {'':<28} {'wall [s]':>9} {'real-time factor':>17} {'CPU [s]':>8}")
     for name, make in variants.items():
         wall, _, simulated, _, cpu = min(timed_run(scenario_file, mode, make) for _ in range(repeat))
         print(f"    {name:<28} {wall:9.3f} {simulated / wall:17.2f} {cpu:8.3f}")
     outputs = len(load_built(scenario_file)[1].outputs)
-    print(f"    ({outputs} outputs and the time per row, every step; target >= 8x real time with the CSV)")
+    print(f"    ({outputs} outputs and the time per row, every step; target >= 8x real time as cosim run)")
 
 
 if __name__ == "__main__":
