@@ -28,14 +28,19 @@ position) absorbs this; the predicted ground wrench is recorded next to the plan
 
 Gait (`trajectory`): the hip follows the plan at height hip_height above the ankle
 (ankle_height above the ground), the swing ankle a minimum-jerk path with a clearance bump
-from its lift-off point to the next foothold, the feet flat, the trunk upright. Steps switch
-on contact: after mid-swing a swing-foot normal force above `touchdown_force`, or any
-contact once the swing is due, makes that foot the stance foot; a foot not yet down at the
+from its lift-off point to the next foothold, the feet flat, the trunk upright. The swing
+leg's joint targets reach that path from the measured hip x and trunk pitch
+(`world_footholds`), so the foot lands on its foothold in the world whatever the hip's
+distance from its plan; the height is the planned hip's. Steps switch on contact: after
+mid-swing a swing-foot normal force above `touchdown_force`, or any contact once the swing
+is `touchdown_progress` done, makes that foot the stance foot; a foot not yet down at the
 planned end keeps descending at `landing_speed`. Both feet are then held (double support)
-while the load moves to the leading foot; the trailing foot lifts off when its load is gone
-or the double support's time is up. The foothold of a swing follows the
-capture point while the swing is in its first 60 %: shift = capture_gain ((x - x_plan) +
-(v - v_plan) / omega), omega = sqrt(g / z_hip), within +-max_step_shift.
+while the load moves to the leading foot (the CoP and friction limits then hold for the net
+wrench, between the trailing heel and the leading toe); the trailing foot lifts off when its
+load is gone or the double support's time is up. With capture_gain > 0 the foothold of a
+swing follows the capture point while the swing is in its first 60 %: shift = capture_gain
+((x - x_plan) + (v - v_plan) / omega), omega = sqrt(g / z_hip), within +-max_step_shift
+(off by default: it makes this walk worse, README "Push recovery").
 """
 
 from __future__ import annotations
@@ -92,8 +97,15 @@ class BipedControlParameters:
     (1.5e-3 kg m^2 about the ankle) sampled at 1 ms bounds it (h b / I < 2)."""
     touchdown_force: float = 20.0
     """Swing-foot normal force that ends a swing after mid-swing (N)."""
-    capture_gain: float = 1.0
-    """Foothold shift per metre of capture-point error (1)."""
+    touchdown_progress: float = 0.8
+    """Swing progress (planned, 0..1) from which any contact of the swing foot ends the
+    swing (1), so that a light touch near the end is a touchdown and not a bounce."""
+    world_footholds: bool = True
+    """The swing leg's joint targets from the measured hip x and trunk pitch: the ankle lands
+    on its foothold in the world (False: from the planned hip, upright: it lands off by the
+    hip's distance from the plan)."""
+    capture_gain: float = 0.0
+    """Foothold shift per metre of capture-point error (1); 0: footholds on the plan."""
     max_step_shift: float = 0.05
     """Largest foothold shift from the plan (m)."""
     landing_speed: float = 0.05
@@ -112,11 +124,12 @@ class BipedControlParameters:
 
 GAINS = Layout([Field(name, unit) for name, unit in (
     ("kp_base", "1/s^2"), ("kd_base", "1/s"), ("kp_pitch", "1/s^2"), ("kd_pitch", "1/s"), ("kp_joint", "1/s^2"),
-    ("kd_joint", "1/s"), ("cop_margin", "m"), ("friction", "1"), ("double_support", "s"), ("foot_stiffness", "N m/rad"), ("foot_damping", "N m s/rad"), ("touchdown_force", "N"), ("capture_gain", "1"),
+    ("kd_joint", "1/s"), ("cop_margin", "m"), ("friction", "1"), ("double_support", "s"), ("foot_stiffness", "N m/rad"), ("foot_damping", "N m s/rad"), ("touchdown_force", "N"), ("touchdown_progress", "1"), ("world_footholds", "1"), ("capture_gain", "1"),
     ("max_step_shift", "m"), ("landing_speed", "m/s"), ("rate_step", "s"), ("stance_offset", "m"), ("ankle_height", "m"), ("ankle_min", "rad"))])
 """Layout of the packed gains (`BipedControlParameters`, the foot's ankle height, and the
 ankle's range end in dorsiflexion plus 2 deg, where a swing foot stops being kept flat)."""
-KP_BASE, KD_BASE, KP_PITCH, KD_PITCH, KP_JOINT, KD_JOINT, COP_MARGIN, FRICTION, DOUBLE_SUPPORT, FOOT_STIFFNESS, FOOT_DAMPING, TOUCHDOWN, CAPTURE_GAIN, \
+KP_BASE, KD_BASE, KP_PITCH, KD_PITCH, KP_JOINT, KD_JOINT, COP_MARGIN, FRICTION, DOUBLE_SUPPORT, FOOT_STIFFNESS, FOOT_DAMPING, TOUCHDOWN, \
+    TOUCHDOWN_PROGRESS, WORLD_FOOTHOLDS, CAPTURE_GAIN, \
     MAX_SHIFT, LANDING_SPEED, RATE_STEP, STANCE_OFFSET, ANKLE_HEIGHT, ANKLE_MIN = (GAINS.offset(n) for n in GAINS.names)
 
 STATE = Layout([Field("step", "1"), Field("stance_leg", "1"), Field("step_start", "s"), Field("lift_off_x", "m"),
@@ -153,7 +166,7 @@ Q_PLANNED, QD_PLANNED, TAU, T_MUSCLE, F_REF, X_REF, V_REF, TORQUE_ERROR, OVER_ST
 
 ANKLES = (POINT_INDEX["ankle_L"], POINT_INDEX["ankle_R"])
 ANKLE_L, ANKLE_R = ANKLES
-HEEL_L, TOE_L, HEEL_R, TOE_R = (POINT_INDEX[n] for n in ("heel_L", "toe_L", "heel_R", "toe_R"))
+HEELS, TOES = (POINT_INDEX["heel_L"], POINT_INDEX["heel_R"]), (POINT_INDEX["toe_L"], POINT_INDEX["toe_R"])
 
 
 class BipedController:
@@ -186,9 +199,9 @@ class BipedController:
         their footholds (left at -c, right at -step_length - c, c = stance_offset), sunk
         `penetration` (m)."""
         q, qd, qdd, robot = np.zeros(9), np.zeros(9), np.zeros(9), np.zeros(ROBOT.size)
+        hip = _hip(self.gait.packed, 0.0)
         _desired(self._chains, self.gait.packed, self._gains, self.state, 0.0, -self._gains[STANCE_OFFSET],
-                 self.biped.ankle_height,
-                 q, qd, qdd, robot)
+                 self.biped.ankle_height, (hip[0], 0.0, hip[2], 0.0), q, qd, qdd, robot)
         q[1] -= penetration
         return q, qd
 
@@ -241,10 +254,12 @@ def _timing(g, k_, state, t) -> tuple[float, float, float, float]:
 
 
 @kernel
-def _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot) -> None:
-    """Desired q, qd, qdd (9) at time t (s) for the stance ankle at (ankle_x, ankle_z) (m):
+def _desired(chains, g, k_, state, t, ankle_x, ankle_z, body, q, qd, qdd, robot) -> None:
+    """Desired q, qd, qdd (9) at time t (s) for the stance ankle at (ankle_x, ankle_z) (m)
+    and the measured body = (hip x (m), pitch (rad), hip x rate (m/s), pitch rate (rad/s)):
     hip on the plan, trunk upright, stance leg by inverse kinematics from its ankle, swing
-    leg from the hip to its ankle target; both feet flat. Writes the planned points to robot."""
+    leg from the hip (measured x and pitch with `world_footholds`, else planned) to its
+    ankle target; both feet flat. Writes the planned points to robot."""
     stance = int(state[STANCE])
     h = _hip(g, t)
     hx, hz, hvx, hax = h[0], h[1] + k_[ANKLE_HEIGHT], h[2], h[4]
@@ -265,12 +280,13 @@ def _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot) -> No
             q[j + 2], q[j + 1], q[j] = a[0], a[1], math.pi / 2 - a[0] - a[1]
             qd[j + 2], qd[j + 1], qd[j] = ad[0], ad[1], -(ad[0] + ad[1])
             qdd[j + 2], qdd[j + 1], qdd[j] = add[0], add[1], -(add[0] + add[1])
-        else:  # chain from the hip: (hip, knee)
+        else:  # chain from the hip: (hip, knee); the thigh's world angle is pitch + hip
             c = chains[1]
-            x, z = _reach(c, f[0] - hx, fz - hz)
-            a, ad, add, _ = _joint_reference(c, (x, z), (f[2] - hvx, f[3]), (f[4] - hax, f[5]))
-            q[j], q[j + 1], q[j + 2] = a[0], a[1], math.pi / 2 - a[0] - a[1]
-            qd[j], qd[j + 1], qd[j + 2] = ad[0], ad[1], -(ad[0] + ad[1])
+            bx, pitch, bvx, pitch_rate = body if k_[WORLD_FOOTHOLDS] > 0.0 else (hx, 0.0, hvx, 0.0)
+            x, z = _reach(c, f[0] - bx, fz - hz)
+            a, ad, add, _ = _joint_reference(c, (x, z), (f[2] - bvx, f[3]), (f[4] - hax, f[5]))
+            q[j], q[j + 1], q[j + 2] = a[0] - pitch, a[1], math.pi / 2 - a[0] - a[1]
+            qd[j], qd[j + 1], qd[j + 2] = ad[0] - pitch_rate, ad[1], -(ad[0] + ad[1])
             qdd[j], qdd[j + 1], qdd[j + 2] = add[0], add[1], -(add[0] + add[1])
             if q[j + 2] < k_[ANKLE_MIN]:  # flat would need more dorsiflexion than the ankle has: toe down
                 q[j + 2], qd[j + 2], qdd[j + 2] = k_[ANKLE_MIN], 0.0, 0.0
@@ -407,37 +423,39 @@ def _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz,
     """Joint torques tau (6, N m) and the feet's ground wrenches lam (6: stance foot, other
     foot, each (F_x, F_z, couple) at the ankle) for the desired base and swing
     accelerations, single (w_trail = 0) or double support; w: scratch (`_views`). With
-    `limit` (single support), the hip's horizontal acceleration is moved (least) so that the
-    predicted CoP stays `cop_margin` inside the sole and |F_x| <= friction F_z. Returns (net
-    CoP x (m), 1.0 if limited else 0.0)."""
+    `limit`, the hip's horizontal acceleration is moved (least) so that the predicted net CoP
+    stays `cop_margin` inside the support (the stance sole; in double support from the
+    trailing heel to the leading toe) and the net |F_x| <= friction F_z. Returns (net CoP x
+    (m), 1.0 if limited else 0.0)."""
     frame, s = w.frame, w.s
     _frames(p, q, frame, s)
     _mass_matrix(p, frame, s, w.M)
     _bias_forces(p, frame, s, qd, p[GRAVITY], w.acc, w.h)
     _foot_constraint(p, frame, s, qd, stance, w.J, w.Jc[0:3], w.bc[0:3])
     _foot_constraint(p, frame, s, qd, 1 - stance, w.J, w.Jc[3:6], w.bc[3:6])
-    xa, za = _point(p, frame, ANKLES[stance])
     _constrained(w, stance, w_trail, qdd_base, qdd_swing, fx, fz, lam, tau)
     limited = 0.0
-    if limit and w_trail == 0.0:
-        heel = _point(p, frame, HEEL_L if stance == 0 else HEEL_R)[0] + k_[COP_MARGIN]
-        toe = _point(p, frame, TOE_L if stance == 0 else TOE_R)[0] - k_[COP_MARGIN]
+    if limit:
+        heel = _point(p, frame, HEELS[stance if w_trail == 0.0 else 1 - stance])[0] + k_[COP_MARGIN]
+        toe = _point(p, frame, TOES[stance])[0] - k_[COP_MARGIN]
         lam1, shifted = w.lam1, w.shifted
         shifted[0], shifted[1], shifted[2] = qdd_base[0] + 1.0, qdd_base[1], qdd_base[2]
-        _constrained(w, stance, 0.0, shifted, qdd_swing, fx, fz, lam1, w.tau1)
+        _constrained(w, stance, w_trail, shifted, qdd_swing, fx, fz, lam1, w.tau1)
+        fx0, fz0, m0 = _net_wrench(p, frame, stance, lam)
+        fx1, fz1, m1 = _net_wrench(p, frame, stance, lam1)
         mu = k_[FRICTION]
         lo, hi = -math.inf, math.inf
-        # each constraint a0 + a1 u <= 0 on the change u of the horizontal acceleration
+        # each constraint c(u) = c0 + (c1 - c0) u <= 0 on the change u of the horizontal acceleration
         for which in range(4):
-            d0, d1, d2 = lam1[0] - lam[0], lam1[1] - lam[1], lam1[2] - lam[2]
             if which == 0:  # CoP <= toe
-                a0, a1 = lam[2] - za * lam[0] - (toe - xa) * lam[1], d2 - za * d0 - (toe - xa) * d1
+                c0, c1 = m0 - toe * fz0, m1 - toe * fz1
             elif which == 1:  # CoP >= heel
-                a0, a1 = -(lam[2] - za * lam[0] - (heel - xa) * lam[1]), -(d2 - za * d0 - (heel - xa) * d1)
+                c0, c1 = heel * fz0 - m0, heel * fz1 - m1
             elif which == 2:  # F_x <= mu F_z
-                a0, a1 = lam[0] - mu * lam[1], d0 - mu * d1
+                c0, c1 = fx0 - mu * fz0, fx1 - mu * fz1
             else:  # -F_x <= mu F_z
-                a0, a1 = -lam[0] - mu * lam[1], -d0 - mu * d1
+                c0, c1 = -fx0 - mu * fz0, -fx1 - mu * fz1
+            a0, a1 = c0, c1 - c0
             lo_new, hi_new = lo, hi
             if a1 > 1e-12:
                 hi_new = min(hi, -a0 / a1)
@@ -449,23 +467,31 @@ def _computed_torque(p, k_, q, qd, stance, w_trail, qdd_base, qdd_swing, fx, fz,
         if u != 0.0:
             limited = 1.0
             shifted[0] = qdd_base[0] + u
-            _constrained(w, stance, 0.0, shifted, qdd_swing, fx, fz, lam, tau)
-    moment, vertical = 0.0, 0.0
-    for foot in range(2):
-        xf, zf = _point(p, frame, ANKLES[stance if foot == 0 else 1 - stance])
-        l0, l1, l2 = lam[3 * foot], lam[3 * foot + 1], lam[3 * foot + 2]
-        moment += xf * l1 + l2 - zf * l0
-        vertical += l1
+            _constrained(w, stance, w_trail, shifted, qdd_swing, fx, fz, lam, tau)
+    _, vertical, moment = _net_wrench(p, frame, stance, lam)
     cop = moment / vertical if vertical > 1e-9 else math.nan
     return cop, limited
 
 
 @kernel
-def _feedforward_forces(p, chains, g, k_, d, state, t, ankle_x, ankle_z, stance, fx, fz, forces, w) -> None:
+def _net_wrench(p, frame, stance, lam) -> tuple[float, float, float]:
+    """(F_x, F_z (N), moment about the world origin (N m)) of the feet's ground wrenches lam
+    (6: stance foot, other foot, each (F_x, F_z, couple) at its ankle)."""
+    fx, fz, moment = 0.0, 0.0, 0.0
+    for foot in range(2):
+        xf, zf = _point(p, frame, ANKLES[stance if foot == 0 else 1 - stance])
+        l0, l1, l2 = lam[3 * foot], lam[3 * foot + 1], lam[3 * foot + 2]
+        fx, fz, moment = fx + l0, fz + l1, moment + xf * l1 + l2 - zf * l0
+    return fx, fz, moment
+
+
+@kernel
+def _feedforward_forces(p, chains, g, k_, d, state, t, ankle_x, ankle_z, body, stance, fx, fz, forces, w) -> None:
     """Muscle forces (N, 2 x 9) of the plan alone at time t (s): computed torque at the
-    desired state and accelerations, no feedback, no CoP limit (w: scratch, `_views`)."""
+    desired state and accelerations (body: as for `_desired`), no feedback, no CoP limit
+    (w: scratch, `_views`)."""
     q, qd, qdd, robot = np.empty(9), np.empty(9), np.empty(9), np.empty(ROBOT_SIZE)
-    _desired(chains, g, k_, state, t, ankle_x, ankle_z, q, qd, qdd, robot)
+    _desired(chains, g, k_, state, t, ankle_x, ankle_z, body, q, qd, qdd, robot)
     w_trail = _timing(g, k_, state, t)[2]
     tau, lam, T = np.empty(6), np.empty(6), np.empty(5)
     sw = 3 + 3 * (1 - stance)
@@ -489,8 +515,8 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
     normal = n_right if swing == 1 else n_left
     frame, s = np.empty((9, FRAME_SIZE)), np.empty((9, 3))
     _frames(p, q, frame, s)
-    landed = (progress > 0.5 and normal > k_[TOUCHDOWN]) or (progress >= 1.0 and normal > 0.0)
-    if state[DOUBLE] == 0.0 and k < g[N_STEPS] - 1 and landed:  # touchdown: loaded after mid-swing, or down when due
+    landed = (progress > 0.5 and normal > k_[TOUCHDOWN]) or (progress >= k_[TOUCHDOWN_PROGRESS] and normal > 0.0)
+    if state[DOUBLE] == 0.0 and k < g[N_STEPS] - 1 and landed:  # touchdown: loaded after mid-swing, or down near the end
         state[STEP], state[STANCE], state[STEP_START] = k + 1, swing, t
         state[TRAIL_LOAD] = (n_right + n_left - normal) / (n_right + n_left)
         state[LIFT_OFF_X] = _point(p, frame, ANKLES[stance])[0]
@@ -510,7 +536,8 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
                            + min(max(shift, -k_[MAX_SHIFT]), k_[MAX_SHIFT]))
     ankle_x, ankle_z = _point(p, frame, ANKLES[stance])
     q_d, qd_d, qdd_d = np.empty(9), np.empty(9), np.empty(9)
-    _desired(chains, g, k_, state, t, ankle_x, ankle_z, q_d, qd_d, qdd_d, robot)
+    body = (q[0], q[2], qd[0], qd[2])
+    _desired(chains, g, k_, state, t, ankle_x, ankle_z, body, q_d, qd_d, qdd_d, robot)
     qdd_base = np.empty(3)
     for i in range(2):
         qdd_base[i] = qdd_d[i] + k_[KP_BASE] * (q_d[i] - q[i]) + k_[KD_BASE] * (qd_d[i] - qd[i])
@@ -533,8 +560,8 @@ def _commands(p, chains, g, k_, mp, d, M, state, t, q, qd, n_left, n_right, fx, 
     robot[DOUBLE_OUT] = 1.0 if w_trail > 0.0 else 0.0
     dt = k_[RATE_STEP]
     ahead, behind = np.empty((2, 9)), np.empty((2, 9))
-    _feedforward_forces(p, chains, g, k_, d, state, t + dt, ankle_x, ankle_z, stance, fx, fz, ahead, w)
-    _feedforward_forces(p, chains, g, k_, d, state, t - dt, ankle_x, ankle_z, stance, fx, fz, behind, w)
+    _feedforward_forces(p, chains, g, k_, d, state, t + dt, ankle_x, ankle_z, body, stance, fx, fz, ahead, w)
+    _feedforward_forces(p, chains, g, k_, d, state, t - dt, ankle_x, ankle_z, body, stance, fx, fz, behind, w)
     A = d[A3:PINV3].reshape(3, 5)
     for leg in range(2):
         row = legs[leg]

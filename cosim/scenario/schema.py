@@ -197,7 +197,13 @@ class WalkingControlSettings(_Model):
     friction: Number = Field(0.6, ge=0, description="Friction the controller may ask of the ground, |F_x|/F_z")
     double_support: Number = Field(0.05, ge=0, description="Double support at the start of each step, s")
     touchdown_force: Number = Field(20.0, gt=0, description="Swing-foot normal force that ends a swing after mid-swing, N")
-    capture_gain: Number = Field(1.0, ge=0, description="Foothold shift per metre of capture-point error, 1")
+    touchdown_progress: Number = Field(0.8, gt=0.5, le=1, description="Swing progress (0..1) from which any contact of "
+                                       "the swing foot ends the swing, 1")
+    world_footholds: Flag = Field(True, description="Swing-leg targets from the measured hip x and trunk pitch, so the "
+                                  "foot lands on its foothold in the world (false: from the planned hip, off by the "
+                                  "hip's distance from its plan)")
+    capture_gain: Number = Field(0.0, ge=0, description="Foothold shift per metre of capture-point error, 1 "
+                                 "(0: footholds on the plan; README \"Push recovery\")")
     max_step_shift: Number = Field(0.05, ge=0, description="Largest foothold shift from the plan, m")
     landing_speed: Number = Field(0.05, ge=0, description="Descent of a swing foot not down at the planned end, m/s")
     stance_offset: Number = Field(0.015, description="Footholds this far behind the plan's x = k L (body over the sole), m")

@@ -15,6 +15,8 @@ columns were not recorded is NaN.
   V != V_demand (relative tolerance 1e-9: the supply or the current limiter cut the demand), s.
 - ``recovery_time_s``: from the first push's start until the hip deviation is back within
   RECOVERY_BAND (10 mm) for the rest of the run, s; NaN if it never is.
+- ``recovery_time_20mm_s``: the same within 20 mm (WALK_RECOVERY_BAND): the biped walk's hip
+  strays up to 15 mm from its plan unpushed, so 10 mm is no recovery criterion for a walk.
 - ``peak_current_A``: max over drives of |i| from the first push's start on (the run's
   start if no push), A (the drives' start-up transient is not the push's).
 - ``rms_current_A``: sqrt(integral of sum over drives of i^2 dt / run time), A: the current
@@ -37,10 +39,12 @@ import numpy as np
 import pandas as pd
 
 METRICS = ("peak_hip_deviation_m", "peak_muscle_force_N", "energy_J", "slack_time_s", "saturation_time_s",
-           "recovery_time_s", "peak_current_A", "rms_current_A", "peak_joint_torque_Nm")
+           "recovery_time_s", "recovery_time_20mm_s", "peak_current_A", "rms_current_A", "peak_joint_torque_Nm")
 TOLERANCE = 1e-9
 RECOVERY_BAND = 0.01
 """m: the hip deviation a run has recovered within (``recovery_time_s``)."""
+WALK_RECOVERY_BAND = 0.02
+"""m: the same for a walk (``recovery_time_20mm_s``), above the unpushed walk's own 15 mm."""
 
 
 def _columns(table: pd.DataFrame, component: str, variable: str) -> list[str]:
@@ -69,12 +73,12 @@ def peak_hip_deviation(table: pd.DataFrame, push_start: float) -> float:
     return float("nan") if found is None else float(found[1].max())
 
 
-def recovery_time(table: pd.DataFrame, push_start: float) -> float:
+def recovery_time(table: pd.DataFrame, push_start: float, band: float = RECOVERY_BAND) -> float:
     found = _deviation_after(table, push_start)
     if found is None:
         return float("nan")
     t, deviation = found
-    outside = np.flatnonzero(deviation > RECOVERY_BAND)
+    outside = np.flatnonzero(deviation > band)
     if outside.size == 0:
         return 0.0
     if outside[-1] == len(t) - 1:
@@ -196,6 +200,7 @@ def compute(table: pd.DataFrame, push_start: float, v_max: float, names=METRICS)
         "slack_time_s": lambda: slack_time(table),
         "saturation_time_s": lambda: saturation_time(table, v_max),
         "recovery_time_s": lambda: recovery_time(table, push_start),
+        "recovery_time_20mm_s": lambda: recovery_time(table, push_start, WALK_RECOVERY_BAND),
         "peak_current_A": lambda: peak_current(table, push_start),
         "rms_current_A": lambda: rms_current(table),
         "peak_joint_torque_Nm": lambda: peak_joint_torque(table),

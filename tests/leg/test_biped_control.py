@@ -8,7 +8,7 @@ import pytest
 
 from cosim.leg import OBSERVATION, BipedControlParameters, BipedController, BipedParameters, BipedSimulator, GaitParameters
 from cosim.leg.biped import bias_forces, foot_angle_jacobian, mass_matrix, point_bias_acceleration, point_jacobian
-from cosim.leg.biped_control import LEG, ROBOT, STATE, _computed_torque, _desired, _views
+from cosim.leg.biped_control import LEG, ROBOT, STATE, _computed_torque, _views
 
 P = BipedParameters()
 RNG = np.random.default_rng(3)
@@ -70,11 +70,10 @@ def test_predicted_ground_wrench_is_the_plants_when_standing_on_one_foot():
     right_x = -0.03
     state.update(double=0.0, swing_start=-5.0, lift_off_x=right_x, foothold=right_x)
     ctl.state[:] = [state[n] for n in STATE.names]
-    q, qd, qdd, robot = np.zeros(9), np.zeros(9), np.zeros(9), np.zeros(ROBOT.size)
-    _desired(ctl._chains, gait.packed, ctl._gains, ctl.state, 0.0, -0.03, P.ankle_height, q, qd, qdd, robot)
     c = P.contact
-    q[1] -= (WEIGHT / (2 * c.stiffness)) ** (1 / c.exponent)
+    q, _ = ctl.initial_state((WEIGHT / (2 * c.stiffness)) ** (1 / c.exponent))  # the plan's pose, the left ankle at -c
     sim = BipedSimulator(P, q, np.zeros(9))
+    robot = np.zeros(ROBOT.size)
     legs = np.zeros((2, LEG.size))
     fz, cop = [], []
     for i in range(1500):

@@ -60,3 +60,22 @@ def test_biped_walks_eight_steps_and_recovers_from_the_push(tmp_path):
         assert health[key]["ok"], (key, health[key])  # the run health agrees with the checks above
     assert health["lowest_body_point"]["value"] == pytest.approx(df["leg.lowest_z"].min())
     assert health["peak_trunk_pitch"]["value"] == pytest.approx(df["leg.pitch"].abs().max())
+
+
+@pytest.mark.slow
+def test_swing_feet_placed_in_the_world_recover_a_push_the_planned_hip_cannot(tmp_path):
+    """A 40 N push (1.6-1.7 s, README "Push recovery"): with the swing leg's targets from the
+    measured hip and pitch (world_footholds, the default) the walk takes its eight steps, the
+    trunk within 0.1 rad of upright (measured 0.087) and the hip ends within 20 mm of its plan
+    (5.5 mm); the same controller steering the swing leg from the planned hip falls (trunk
+    pitch 2.2 rad)."""
+    def walk(name, *settings):
+        out = tmp_path / f"{name}.csv"
+        args = ["run", str(SCENARIO), "-o", str(out), "-q", "--set", "external_forces.0.force=[40, 0]"]
+        assert main(args + [a for s in settings for a in ("--set", s)]) == 0
+        return pd.read_csv(out, comment="#")
+
+    world, planned = walk("world"), walk("planned", "walking_control.world_footholds=false")
+    assert world["leg.pitch"].abs().max() < 0.1 and world["leg.lowest_z"].min() > -5e-3
+    assert world["leg.hip_deviation"].iloc[-1] < 0.02 and world["leg.step"].max() == 7
+    assert planned["leg.pitch"].abs().max() > 1.0

@@ -53,12 +53,16 @@ def recomputed(csv_file: Path) -> dict[str, float]:
     torque = max(abs(r[f"leg.tau_{j}_muscles"]) for r in rows for j in ("hip", "knee", "ankle"))
     after = [(r["time"], math.hypot(r["leg.hip_x"] - r["leg.hip_x_planned"], r["leg.hip_z"] - r["leg.hip_z_planned"]))
              for r in rows if r["time"] >= PUSH_START - 1e-12]
-    recovery = 0.0
+    recovery, recovery_20mm = 0.0, 0.0
     for k, (t, d) in enumerate(after):
-        if d > 0.01:  # back within 10 mm only after the last sample outside
-            recovery = after[k + 1][0] - PUSH_START if k + 1 < len(after) else math.nan
+        back = after[k + 1][0] - PUSH_START if k + 1 < len(after) else math.nan
+        if d > 0.01:  # back within 10 (20) mm only after the last sample outside
+            recovery = back
+        if d > 0.02:
+            recovery_20mm = back
     return {"peak_hip_deviation_m": deviation, "peak_muscle_force_N": force, "energy_J": energy,
             "slack_time_s": slack, "saturation_time_s": saturated, "recovery_time_s": recovery,
+            "recovery_time_20mm_s": recovery_20mm,
             "peak_current_A": current, "rms_current_A": rms, "peak_joint_torque_Nm": torque}
 
 
