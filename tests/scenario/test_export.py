@@ -51,21 +51,23 @@ def test_cosim_runs_the_exported_package_bit_for_bit_as_the_scenario(tmp_path):
 
 
 TIGHT = "  solver.rtol: 1e-8\n  solver.atol: 1e-8\n"
-"""The drives' solver tolerances (default 1e-5), set through the scenario: the package carries them."""
+"""The drives' solver tolerances (default 1e-6), set through the scenario: the package carries them."""
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("motor, bound", [("", 3e-8), (TIGHT, 1e-9)], ids=["default-tolerance", "tolerance-1e-8"])
-def test_libcosim_runs_the_exported_package_as_cosim_with_held_inputs(tmp_path, motor, bound):
-    """Every recorded signal within `bound` of its range: 1e-9 with the drives' solver at
-    rtol = atol = 1e-8 (measured: the hip 7e-12, joint angles up to 1.2e-11, muscle forces
-    2.6e-11, the drive current 2.4e-10), 3e-8 at the drives' default 1e-5 (measured: 7e-10,
-    1.5e-9, 1.2e-9, 2.6e-8). The masters' first difference is in the last bit of the muscle
-    forces at initialisation (the Muscle FMU solves its initial equations iteratively from
-    its last solution, and the masters make it solve them a different number of times); from the
-    8th step on libcosim's steps t_(k+1) - t_k of its nanosecond grid k * 1e6 / 1e9 s are an
-    ulp off 1 ms. The drives' error control turns last-bit differences into differences of
-    the order of their tolerance (README, "A leg scenario as an SSP package")."""
+@pytest.mark.parametrize("motor, tolerance", [("", 1e-6), (TIGHT, 1e-8)], ids=["default-tolerance", "tolerance-1e-8"])
+def test_libcosim_runs_the_exported_package_as_cosim_with_held_inputs(tmp_path, motor, tolerance):
+    """Every recorded signal within a tenth of the drives' solver tolerance of its range
+    (measured at rtol = atol = 1e-8: the hip 7e-12, joint angles up to 1.2e-11, muscle forces
+    2.6e-11, the drive current 2.4e-10; at the default 1e-6: the hip 2.8e-8,
+    joint angles up to 6.2e-8, muscle forces 4.8e-8, the drive current 5.9e-8). The masters'
+    first difference is in the last bit of the muscle forces at initialisation (the Muscle
+    FMU solves its initial equations iteratively from its last solution, and the masters
+    make it solve them a different number of times); from the 8th step on libcosim's steps
+    t_(k+1) - t_k of its nanosecond grid k * 1e6 / 1e9 s are an ulp off 1 ms. The drives'
+    error control turns last-bit differences into differences below their tolerance
+    (README, "A leg scenario as an SSP package")."""
+    bound = tolerance / 10
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver

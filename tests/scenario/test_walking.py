@@ -20,15 +20,15 @@ SCENARIO = ROOT / "scenarios" / "walking_push.yaml"
 
 @pytest.mark.slow
 def test_biped_walks_eight_steps_and_recovers_from_the_push(tmp_path):
-    """Bounds (measured on this machine in brackets): trunk pitch within 0.1 rad (0.060);
-    hip within 4 cm of the plan (2.6 cm); no point more than 5 mm below the ground (2.9 mm:
+    """Bounds (measured on this machine in brackets): trunk pitch within 0.1 rad (0.051);
+    hip within 4 cm of the plan (2.1 cm); no point more than 5 mm below the ground (2.4 mm:
     the heel and toe contact sinks 1.5 mm standing on one foot, more at touchdown); on a
     loaded foot (over 20 % of the weight) the centre of pressure between heel and toe (+1 mm
     for the foot's roll), the friction demand |Fx|/Fz below mu, and the held stance foot
-    sliding less than 3 mm over a single support (1.8 mm); the controller's predicted centre
+    sliding less than 3 mm over a single support (0.8 mm); the controller's predicted centre
     of pressure within the sole's margins; every drive current within the MotorDrive FMU's
     own I_peak; during the push the stance foot is at its toe limit (the push is one it
-    cannot hold) for most of the time (81 %)."""
+    cannot hold) for most of the time (77 %)."""
     out = tmp_path / "walking_push.csv"
     assert main(["run", str(SCENARIO), "-o", str(out), "-q"]) == 0
     df = pd.read_csv(out, comment="#")
