@@ -3,7 +3,8 @@
 Exit codes: 0 ok; 1 the job ran but its outcome failed (compare out of band, a run ended
 early by a component failure, a sweep with failed runs); 2 a user mistake (scenario,
 file, argument); 3 a strict run-health check failed; 70 an internal error (a bug: please
-report it); 130 interrupted (Ctrl-C); 143 terminated (SIGTERM).
+report it); 130 interrupted (Ctrl-C); 141 the output's reader closed it (`| head`); 143
+terminated (SIGTERM).
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ from cosim import __version__
 from cosim.errors import Terminated, UserError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_STRICT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 70, 130, 143
-"""The documented exit codes (EXIT_INTERNAL is sysexits.h's EX_SOFTWARE)."""
+EXIT_BROKEN_PIPE = 141
+"""The documented exit codes (EXIT_INTERNAL is sysexits.h's EX_SOFTWARE; EXIT_BROKEN_PIPE is
+128 + SIGPIPE, what a shell reports for a writer whose reader left)."""
 
 REPORT_BUG = "this is a bug in cosim: please report it with the command line and the output of --debug"
 
@@ -367,6 +370,7 @@ EXIT_CODES = f"""exit codes:
   {EXIT_STRICT}    a strict run-health check failed
   {EXIT_INTERNAL}   an internal error (a bug in cosim: please report it, with --debug's output)
   {EXIT_INTERRUPTED}  interrupted (Ctrl-C); partial results are kept
+  {EXIT_BROKEN_PIPE}  the output's reader closed it (e.g. `| head`): stopped quietly
   {EXIT_TERMINATED}  terminated (SIGTERM); partial results are kept"""
 
 
@@ -671,6 +675,9 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"cosim {args.command}: error: {error}", file=sys.stderr)
         return error.exit_code
+    except BrokenPipeError:  # the reader of stdout left (`cosim ... | head`): stop quietly, as in a pipeline
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the exit's flush would fail again
+        return EXIT_BROKEN_PIPE
     except OSError as error:  # a file or folder the system refuses: the environment's, not a bug
         if args.debug:
             traceback.print_exc()

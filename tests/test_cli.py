@@ -119,6 +119,16 @@ def test_exit_codes(tmp_path, capsys):
     assert "Traceback" not in err and len(errors) == 6 and all(line.startswith("cosim ") for line in errors)
 
 
+def test_a_reader_that_leaves_the_pipe_stops_the_command_quietly():
+    """`cosim validate SCENARIO | head -0`: the reader closes the pipe before cosim writes its
+    line; cosim stops with 141 (128 + SIGPIPE, as a shell reports it), nothing on stderr."""
+    process = subprocess.Popen([sys.executable, "-m", "cosim", "validate", str(STANCE)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE)
+    process.stdout.close()  # the reader leaves before cosim writes
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == cli.EXIT_BROKEN_PIPE and err == b""
+
+
 def test_an_internal_error_is_one_line_asking_to_report_it(monkeypatch, capsys):
     def broken(args):  # stands for a bug: an exception cosim does not expect
         raise ZeroDivisionError("division by zero")
