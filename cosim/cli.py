@@ -237,7 +237,7 @@ def _convergence(args: argparse.Namespace) -> int:
         raise UserError(f"--steps takes comma-separated numbers, got {args.steps!r}") from None
     runs = convergence_runs(args.algorithms, scenario.simulation.extrapolation)
     if args.rtol is not None and not args.rtol > 0:
-        raise convergence.ConvergenceError(f"--rtol: {args.rtol:g} is not a positive tolerance")
+        raise OptionError(f"--rtol: {args.rtol:g} is not a positive tolerance")
     try:
         tolerances = [float(t) for t in args.tolerances.split(",")] if args.tolerances else []
     except ValueError:
