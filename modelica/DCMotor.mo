@@ -18,7 +18,7 @@ model DCMotor
   // magnitude each state has in a drive at work
   output Real phi(unit = "rad", start = 0, fixed = true, nominal = 10) "Rotor angle (nominal: a few turns, ~1 cm of cable at the 26:1 drum)";
   output Real w(unit = "rad/s", start = 0, fixed = true, nominal = 100) "Rotor speed (nominal: ~1000 rpm; no-load speed 794 rad/s)";
-  output Real i(unit = "A", start = 0, fixed = true, nominal = 1) "Armature current (nominal: 1 A; stall current ~80 A, peaks ~10 A in use)";
+  output Real i(unit = "A", start = 0, fixed = true, nominal = 1) "Armature current (nominal: 1 A, the scale of a 1 V step; stall current ~80 A; MotorDrive, at ~10 A in use, sets 10 A)";
   output Real T_winding(unit = "K", start = 298.15, fixed = false, nominal = 300) "Winding temperature";
   output Real T_housing(unit = "K", start = 298.15, fixed = false, nominal = 300) "Housing (stator) temperature";
 initial equation
