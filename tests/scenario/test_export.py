@@ -58,9 +58,9 @@ TIGHT = "  solver.rtol: 1e-8\n  solver.atol: 1e-8\n"
 @pytest.mark.parametrize("motor, tolerance", [("", 1e-6), (TIGHT, 1e-8)], ids=["default-tolerance", "tolerance-1e-8"])
 def test_libcosim_runs_the_exported_package_as_cosim_with_held_inputs(tmp_path, motor, tolerance):
     """Every recorded signal within a tenth of the drives' solver tolerance of its range
-    (measured at rtol = atol = 1e-8: the hip 7e-12, joint angles up to 1.2e-11, muscle forces
-    2.6e-11, the drive current 2.4e-10; at the default 1e-6: the hip 2.8e-8,
-    joint angles up to 6.2e-8, muscle forces 4.8e-8, the drive current 5.9e-8). The masters'
+    (measured at rtol = atol = 1e-8: the hip 5.8e-12, joint angles up to 1.4e-11, muscle forces
+    1.3e-11, the drive current 1.5e-10; at the default 1e-6: the hip 3.2e-10,
+    joint angles up to 7.2e-10, muscle forces 6.1e-10, the drive current 2.8e-9). The masters'
     first difference is in the last bit of the muscle forces at initialisation (the Muscle
     FMU solves its initial equations iteratively from its last solution, and the masters
     make it solve them a different number of times); from the 8th step on libcosim's steps
