@@ -106,6 +106,9 @@ class Exchange:
         self._saved_gaps = self._gaps
         self._plans: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
         """Per step pattern: ``_plan_all``."""
+        self._rules: dict[tuple, np.ndarray] = {}
+        """Per (sample offsets, terms, step size): the weights of one input (``_plan_weights``;
+        the walking system's 504 inputs share a handful, each a Vandermonde inverse)."""
         self.build_ports()
 
     @property
@@ -311,9 +314,11 @@ class Exchange:
             for i, is_advanced in enumerate(advanced):
                 degree = 0 if port.held[i] else min(m, startup + 1 if is_advanced else startup)
                 first = 0 if is_advanced else 1
-                offsets = offsets_of_rows[first:first + degree + 1]
-                rule = (start_derivative_weights(offsets, terms, h) if terms > 1
-                        else midpoint_weights(offsets))
+                offsets = tuple(offsets_of_rows[first:first + degree + 1].tolist())
+                rule = self._rules.get((offsets, terms, h))
+                if rule is None:
+                    rule = self._rules[offsets, terms, h] = (start_derivative_weights(offsets, terms, h)
+                                                             if terms > 1 else midpoint_weights(offsets))
                 weights[:, : degree + 1, i] = rule
             plan.append(weights)
         return tuple(plan)
