@@ -1,8 +1,8 @@
 model MotorDrive
   "Cable drive of one muscle: DC motor, gearbox and cable drum, with a saturated PD position controller on the cable take-up and a servo amplifier that limits the current (peak and continuous)"
   // i(nominal = 10): in the drive the current's scale is the amplifier's, ~10 A (30 A peak), so
-  // its absolute tolerance is atol * 10 A; at DCMotor's own 1 A the current limited every
-  // substep on the walk and cost a third more per doStep for the same error (README).
+  // its absolute tolerance is atol * 10 A; at DCMotor's own 1 A the current decided nearly every
+  // substep on the walk, for errors far below the other outputs' (README, solver tolerances).
   DCMotor motor(phi(fixed = false), i(nominal = 10)) "Motor plant (paper eqs. 16-17) and winding temperature";
   parameter Real ratio(unit = "1", min = 1, max = 1000) = 26 "Gear reduction (Maxon GP 42 C, 26:1); ideal, lossless";
   parameter Real r_drum(unit = "m", min = 1e-4, max = 0.1) = 0.01 "Cable drum radius at the gear output";
